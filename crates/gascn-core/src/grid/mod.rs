@@ -1,0 +1,1 @@
+//! Adaptive grid (being written).

@@ -1,0 +1,1 @@
+//! Point-cloud file I/O (being written).

@@ -1,0 +1,33 @@
+//! # gascn-core
+//!
+//! The engine of gascn, an implementation of GASCN (Graph Attention Shape Completion Network,
+//! Huang, Yang, Platt, 3DV): from a partial point cloud to a complete, dense surface with a
+//! normal per point.
+//!
+//! This crate holds everything a Rust robotics stack needs, with no CLI or Python concerns:
+//!
+//! - [`knn`]: exact k-nearest-neighbour graphs (the paper's §3.1.1 graph build, with self-loops)
+//!   and cross-cloud nearest-point queries, on kd-trees (`kiddo`) in parallel (`rayon`), plus a
+//!   device path on libtorch tensors.
+//! - [`chamfer`]: exact Chamfer distance (CD-L1, CD-L2) and F-score, the metrics every
+//!   completion benchmark reports.
+//! - [`grid`]: the adaptive-grid densification of §3.2.3 (meshgrid, σ-scaling, Rodrigues
+//!   rotation of z onto the normal, translation) as a SIMD kernel and as tch ops.
+//! - [`io`]: point-cloud files (PLY, PCD, NPY, XYZ) with typed errors that name the file.
+//! - [`cloud`]: the [`PointCloud`] type and input validation.
+//!
+//! Units: functions take whatever unit the caller's points are in (metres for scans); the
+//! model works in a normalized frame. Shapes are written `[N, 3]` for one cloud.
+
+#![warn(missing_docs)]
+
+pub mod chamfer;
+pub mod cloud;
+pub mod device;
+pub mod error;
+pub mod grid;
+pub mod io;
+pub mod knn;
+
+pub use cloud::{Point3, PointCloud};
+pub use error::{Error, Result};

@@ -1,0 +1,168 @@
+use super::*;
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+
+fn random_cloud(n: usize, seed: u64, scale: f32) -> Vec<Point3> {
+    let mut r = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n).map(|_| [r.random::<f32>() * scale, r.random::<f32>() * scale, r.random::<f32>() * scale]).collect()
+}
+
+fn assert_same(fast: &Neighbours, slow: &Neighbours) {
+    assert_eq!(fast.k(), slow.k());
+    assert_eq!(fast.len(), slow.len());
+    for i in 0..fast.len() {
+        assert_eq!(fast.row(i), slow.row(i), "row {i}");
+    }
+}
+
+fn check_all(points: &[Point3], k: usize) {
+    for include_self in [true, false] {
+        let opts = KnnOptions { include_self };
+        let max = if include_self { points.len() } else { points.len() - 1 };
+        if k > max {
+            continue;
+        }
+        assert_same(&knn(points, k, &opts).unwrap(), &brute::knn(points, k, &opts));
+    }
+    assert_same(&knn_cross(&points[..points.len() / 2 + 1], points, k).unwrap(), &brute::knn_cross(&points[..points.len() / 2 + 1], points, k));
+    let nn = nearest(points, &points[..points.len() / 3 + 1]).unwrap();
+    let reference = brute::nearest(points, &points[..points.len() / 3 + 1]);
+    assert_eq!(nn.distances, reference.distances);
+}
+
+#[test]
+fn matches_brute_force_on_random_clouds() {
+    for (n, k, seed) in [(1, 1, 0), (2, 1, 1), (50, 5, 2), (500, 20, 3), (2048, 20, 4), (3000, 7, 5)] {
+        check_all(&random_cloud(n, seed, 1.0), k);
+    }
+}
+
+#[test]
+fn matches_brute_force_on_degenerate_clouds() {
+    // all points equal
+    check_all(&vec![[0.25, -1.0, 3.0]; 100], 20);
+    // many duplicates: 40 distinct points, each 10 times
+    let base = random_cloud(40, 7, 1.0);
+    let dup: Vec<Point3> = (0..400).map(|i| base[i % 40]).collect();
+    check_all(&dup, 12);
+    // collinear, evenly spaced (every distance is tied with its mirror)
+    let line: Vec<Point3> = (0..300).map(|i| [i as f32 * 0.5, 0.0, 0.0]).collect();
+    check_all(&line, 9);
+    // a regular 3D lattice: massive ties at every radius
+    let lattice: Vec<Point3> = (0..512).map(|i| [(i % 8) as f32, ((i / 8) % 8) as f32, (i / 64) as f32]).collect();
+    check_all(&lattice, 20);
+    // huge coordinates (1e6) with millimetre structure
+    let far: Vec<Point3> = random_cloud(500, 9, 1.0).iter().map(|p| [1e6 + p[0] * 1e3, -1e6 + p[1] * 1e3, 1e6 + p[2]]).collect();
+    check_all(&far, 20);
+    // one point
+    check_all(&[[1.0, 2.0, 3.0]], 1);
+}
+
+#[test]
+fn self_column_comes_first() {
+    let pts = random_cloud(300, 11, 1.0);
+    let nb = knn(&pts, 20, &KnnOptions::default()).unwrap();
+    for i in 0..pts.len() {
+        assert_eq!(nb.row(i).0[0], i as u32);
+        assert_eq!(nb.row(i).1[0], 0.0);
+        assert!(nb.row(i).1.windows(2).all(|w| w[0] <= w[1]));
+    }
+    let without = knn(&pts, 20, &KnnOptions { include_self: false }).unwrap();
+    assert!((0..pts.len()).all(|i| !without.row(i).0.contains(&(i as u32))));
+}
+
+#[test]
+fn batch_equals_single() {
+    let a = random_cloud(700, 1, 1.0);
+    let b = random_cloud(90, 2, 5.0);
+    let out = knn_batch(&[&a, &b], 8, &KnnOptions::default()).unwrap();
+    assert_same(&out[0], &knn(&a, 8, &KnnOptions::default()).unwrap());
+    assert_same(&out[1], &knn(&b, 8, &KnnOptions::default()).unwrap());
+}
+
+#[test]
+fn errors_not_panics() {
+    let pts = random_cloud(10, 1, 1.0);
+    let opts = KnnOptions::default();
+    assert!(matches!(knn(&pts, 0, &opts), Err(Error::InvalidArgument { name: "k", .. })));
+    assert!(matches!(knn(&pts, 11, &opts), Err(Error::InvalidArgument { name: "k", .. })));
+    assert!(knn(&pts, 10, &opts).is_ok());
+    assert!(matches!(knn(&pts, 10, &KnnOptions { include_self: false }), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(knn(&[], 1, &opts), Err(Error::EmptyCloud { .. })));
+    let mut bad = pts.clone();
+    bad[4][1] = f32::NAN;
+    assert!(matches!(knn(&bad, 3, &opts), Err(Error::NonFinite { index: 4, .. })));
+    bad[4][1] = f32::INFINITY;
+    assert!(matches!(nearest(&pts, &bad), Err(Error::NonFinite { index: 4, .. })));
+    assert!(matches!(nearest(&[], &pts), Err(Error::EmptyCloud { .. })));
+    assert!(matches!(knn_cross(&pts, &pts[..3], 4), Err(Error::InvalidArgument { .. })));
+    let msg = knn_batch(&[&pts, &bad], 2, &opts).unwrap_err().to_string();
+    assert!(msg.contains("cloud 1 of the batch"), "{msg}");
+}
+
+#[test]
+fn index_is_reusable() {
+    let target = random_cloud(1000, 3, 1.0);
+    let query = random_cloud(100, 4, 1.0);
+    let index = KdIndex::build(&target).unwrap();
+    assert_eq!(index.nearest(&query).unwrap().distances, brute::nearest(&query, &target).distances);
+    assert_same(&index.knn(&query, 4).unwrap(), &brute::knn_cross(&query, &target, 4));
+}
+
+fn to_tensor(batch: &[Vec<Point3>]) -> tch::Tensor {
+    let flat: Vec<f32> = batch.iter().flatten().flatten().copied().collect();
+    tch::Tensor::from_slice(&flat).view([batch.len() as i64, batch[0].len() as i64, 3])
+}
+
+#[test]
+fn tensor_path_matches_kd_tree() {
+    let clouds = vec![random_cloud(600, 21, 1.0), random_cloud(600, 22, 2.0)];
+    let t = to_tensor(&clouds);
+    for include_self in [true, false] {
+        let (idx, d2) = tensor::knn(&t, 10, include_self).unwrap();
+        assert_eq!(idx.size(), vec![2, 600, 10]);
+        for (b, c) in clouds.iter().enumerate() {
+            let cpu = knn(c, 10, &KnnOptions { include_self }).unwrap();
+            let d: Vec<f32> = Vec::try_from(d2.get(b as i64).flatten(0, -1)).unwrap();
+            for (x, y) in d.iter().zip(cpu.sq_dists()) {
+                assert!((x - y).abs() <= 1e-6 * (1.0 + y), "{x} vs {y}");
+            }
+            if include_self {
+                let first: Vec<i64> = Vec::try_from(idx.get(b as i64).select(1, 0)).unwrap();
+                assert!(first.iter().enumerate().all(|(i, &j)| i as i64 == j));
+            }
+        }
+    }
+    let q = to_tensor(&[random_cloud(300, 5, 1.0), random_cloud(300, 6, 1.0)]);
+    let (idx, d2) = tensor::nearest(&q, &t).unwrap();
+    assert_eq!(idx.size(), vec![2, 300]);
+    let qs = [random_cloud(300, 5, 1.0), random_cloud(300, 6, 1.0)];
+    for b in 0..2 {
+        let cpu = nearest(&qs[b], &clouds[b]).unwrap();
+        let d: Vec<f32> = Vec::try_from(d2.get(b as i64)).unwrap();
+        for (x, y) in d.iter().zip(&cpu.distances) {
+            assert!((f64::from(*x).sqrt() - y).abs() < 1e-6, "{x} vs {y}");
+        }
+    }
+    assert!(matches!(tensor::knn(&tch::Tensor::zeros([2, 5, 2], (tch::Kind::Float, tch::Device::Cpu)), 2, true), Err(Error::Shape { .. })));
+    assert!(matches!(tensor::knn(&t, 601, true), Err(Error::InvalidArgument { .. })));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    #[test]
+    fn prop_matches_brute_force(
+        pts in prop::collection::vec(prop::array::uniform3(-3i8..=3i8), 1..120),
+        k in 1usize..12,
+        include_self in any::<bool>(),
+    ) {
+        // Small integer lattices make ties and duplicates common.
+        let pts: Vec<Point3> = pts.iter().map(|p| [p[0] as f32 * 0.5, p[1] as f32, p[2] as f32 * 0.25]).collect();
+        let max = if include_self { pts.len() } else { pts.len() - 1 };
+        prop_assume!(k <= max);
+        let opts = KnnOptions { include_self };
+        let fast = knn(&pts, k, &opts).unwrap();
+        let slow = brute::knn(&pts, k, &opts);
+        prop_assert_eq!(fast, slow);
+    }
+}

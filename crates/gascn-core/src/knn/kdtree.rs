@@ -114,29 +114,11 @@ impl KdIndex {
 
     /// The kNN graph of the indexed cloud over itself (see [`super::knn`]).
     pub(crate) fn self_knn(&self, k: usize, include_self: bool) -> Neighbours {
+        // One extra candidate when the point itself must be dropped from the list.
+        let want = if include_self { k } else { k + 1 };
         self.fill_rows(self.len(), k, |row, scratch, idx, d2| {
-            let q = &self.points[row];
-            let me = row as u32;
-            // One extra candidate when the point itself must be dropped from the list.
-            let want = if include_self { k } else { k + 1 };
-            self.canonical_top(q, want, scratch);
-            let mut c = 0;
-            if include_self {
-                idx[0] = me;
-                d2[0] = 0.0;
-                c = 1;
-            }
-            for &(d, j) in scratch.iter() {
-                if c == k {
-                    break;
-                }
-                if j != me {
-                    idx[c] = j;
-                    d2[c] = d;
-                    c += 1;
-                }
-            }
-            debug_assert_eq!(c, k);
+            self.canonical_top(&self.points[row], want, scratch);
+            finish_self_row(row as u32, scratch, include_self, idx, d2);
         })
     }
 
@@ -163,7 +145,7 @@ impl KdIndex {
 
     /// Fills `out` with the `m` nearest indexed points to `q` as `(sq_dist, index)`, sorted by
     /// distance then index — the canonical answer, whatever order the tree visits ties in.
-    fn canonical_top(&self, q: &Point3, m: usize, out: &mut Vec<(f32, u32)>) {
+    pub(crate) fn canonical_top(&self, q: &Point3, m: usize, out: &mut Vec<(f32, u32)>) {
         out.clear();
         let n = self.len();
         let by_dist_then_index =
@@ -189,4 +171,28 @@ impl KdIndex {
         }
         out.truncate(m);
     }
+}
+
+/// Writes one row of a self-kNN graph from the canonical candidate list of point `me` (its
+/// `k` nearest points when `include_self`, else its `k + 1` nearest, sorted by distance then
+/// index): the point itself first when `include_self`, then the nearest other points.
+pub(crate) fn finish_self_row(me: u32, list: &[(f32, u32)], include_self: bool, idx: &mut [u32], d2: &mut [f32]) {
+    let k = idx.len();
+    let mut c = 0;
+    if include_self {
+        idx[0] = me;
+        d2[0] = 0.0;
+        c = 1;
+    }
+    for &(d, j) in list {
+        if c == k {
+            break;
+        }
+        if j != me {
+            idx[c] = j;
+            d2[c] = d;
+            c += 1;
+        }
+    }
+    debug_assert_eq!(c, k);
 }

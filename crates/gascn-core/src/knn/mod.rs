@@ -15,6 +15,7 @@
 //! `dx² + dy² + dz²` (the kd-tree's own formula); [`Nearest::distances`] are recomputed in `f64`.
 
 pub mod brute;
+mod cells;
 mod kdtree;
 pub mod tensor;
 
@@ -146,7 +147,7 @@ pub(crate) fn check_k(k: usize, n: usize, include_self: bool, what: &str) -> Res
 pub fn knn(points: &[Point3], k: usize, opts: &KnnOptions) -> Result<Neighbours> {
     validate(points, "points")?;
     check_k(k, points.len(), opts.include_self, "the cloud")?;
-    Ok(KdIndex::build_unchecked(points).self_knn(k, opts.include_self))
+    Ok(cells::self_knn(points, k, opts.include_self))
 }
 
 /// [`knn`] for a batch of clouds (each may have its own size), parallel over clouds and points.
@@ -159,7 +160,7 @@ pub fn knn_batch(clouds: &[&[Point3]], k: usize, opts: &KnnOptions) -> Result<Ve
         validate(c, &what)?;
         check_k(k, c.len(), opts.include_self, &what)?;
     }
-    Ok(clouds.par_iter().map(|c| KdIndex::build_unchecked(c).self_knn(k, opts.include_self)).collect())
+    Ok(clouds.par_iter().map(|c| cells::self_knn(c, k, opts.include_self)).collect())
 }
 
 /// For each point of `query`, its nearest point in `target`.

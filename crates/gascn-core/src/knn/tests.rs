@@ -166,3 +166,29 @@ proptest! {
         prop_assert_eq!(fast, slow);
     }
 }
+
+#[test]
+fn cell_grid_path_equals_kd_tree_path_on_surfaces_and_outliers() {
+    // The fast path's home turf (a densely sampled surface), a thin slab, and a cloud with a
+    // far outlier that stretches the grid; both paths must agree bit for bit.
+    let mut r = rand::rngs::StdRng::seed_from_u64(77);
+    let sphere: Vec<Point3> = (0..16384)
+        .map(|_| loop {
+            let v: [f32; 3] = [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)];
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if l > 0.1 && l <= 1.0 {
+                break [v[0] / l * 0.5, v[1] / l * 0.5, v[2] / l * 0.5];
+            }
+        })
+        .collect();
+    let slab: Vec<Point3> = random_cloud(5000, 78, 1.0).iter().map(|p| [p[0], p[1], p[2] * 1e-3]).collect();
+    let mut outlier = random_cloud(3000, 79, 1.0);
+    outlier.push([500.0, -300.0, 1e4]);
+    for (cloud, k) in [(&sphere, 20), (&sphere, 5), (&slab, 16), (&outlier, 20)] {
+        for include_self in [true, false] {
+            let fast = cells::self_knn(cloud, k, include_self);
+            let tree = KdIndex::build_unchecked(cloud).self_knn(k, include_self);
+            assert_same(&fast, &tree);
+        }
+    }
+}

@@ -1,0 +1,281 @@
+//! The fast path of the self-kNN graph: a uniform cell grid with block-wise SIMD distances.
+//!
+//! Why not only the kd-tree: a graph over the cloud itself queries every point, and points of
+//! one grid cell share their candidate set (the 3×3×3 block of cells around it). Gathering that
+//! block once into structure-of-arrays buffers and scoring all its queries with 8-wide SIMD is
+//! several times faster than one kd-tree descent and priority queue per point (kiddo's
+//! `nearest_n` at k = 20). No crate offers this fused self-join, so it is written here.
+//!
+//! Exactness does not depend on the cell size: a query's answer is accepted only when its
+//! k-th distance is strictly inside the block (closer than the block's nearest face), so no
+//! point outside the block can be among or tied with its k nearest. Otherwise the query is
+//! answered by the kd-tree ([`super::KdIndex`]); the cell size only decides how often.
+
+use super::kdtree::{finish_self_row, KdIndex};
+use super::Neighbours;
+use crate::cloud::{bounds, Point3};
+use rayon::prelude::*;
+use std::sync::OnceLock;
+use wide::f32x8;
+
+/// Target mean number of points per non-empty cell, relative to the number of neighbours
+/// wanted: the block then holds ~k·27/… candidates on a surface and most queries pass.
+const OCCUPANCY_PER_NEIGHBOUR: f32 = 0.4;
+/// Never allocate more than this many cells per point (collinear data, far outliers).
+const MAX_CELLS_PER_POINT: f64 = 8.0;
+
+struct Grid {
+    origin: Point3,
+    h: f32,
+    dims: [usize; 3],
+    /// `start[c]..start[c + 1]`: the sorted positions of cell `c`'s points.
+    start: Vec<u32>,
+    /// Point coordinates and original indices, sorted by cell (x fastest).
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    ids: Vec<u32>,
+}
+
+impl Grid {
+    fn cell_of(&self, p: &Point3) -> [usize; 3] {
+        let c = |d: usize| {
+            let v = ((p[d] - self.origin[d]) / self.h) as usize; // saturates at 0 for negatives
+            v.min(self.dims[d] - 1)
+        };
+        [c(0), c(1), c(2)]
+    }
+
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    fn build(points: &[Point3], h: f32, lo: Point3, hi: Point3) -> Grid {
+        let dims = [0, 1, 2].map(|d| (((hi[d] - lo[d]) / h) as usize + 1).max(1));
+        let mut g = Grid { origin: lo, h, dims, start: Vec::new(), xs: Vec::new(), ys: Vec::new(), zs: Vec::new(), ids: Vec::new() };
+        let ncell = dims[0] * dims[1] * dims[2];
+        let cell: Vec<u32> = points.iter().map(|p| g.linear(g.cell_of(p)) as u32).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cell {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let n = points.len();
+        let (mut xs, mut ys, mut zs, mut ids) = (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0u32; n]);
+        let mut fill = start.clone();
+        for (i, (&c, p)) in cell.iter().zip(points).enumerate() {
+            let at = fill[c as usize] as usize;
+            fill[c as usize] += 1;
+            (xs[at], ys[at], zs[at], ids[at]) = (p[0], p[1], p[2], i as u32);
+        }
+        (g.start, g.xs, g.ys, g.zs, g.ids) = (start, xs, ys, zs, ids);
+        g
+    }
+
+    fn occupied(&self) -> usize {
+        self.start.windows(2).filter(|w| w[1] > w[0]).count()
+    }
+}
+
+/// Picks the cell size: a first guess from the bounding box, corrected once from the measured
+/// occupancy (surfaces and volumes scale differently, one correction lands close for both).
+fn choose_grid(points: &[Point3], want: usize) -> Option<Grid> {
+    let (lo, hi) = bounds(points)?;
+    let n = points.len() as f64;
+    let ext = [0, 1, 2].map(|d| f64::from(hi[d] - lo[d]));
+    let max_ext = ext.iter().copied().fold(0.0, f64::max);
+    if !(max_ext > 0.0) || !max_ext.is_finite() {
+        return None; // all points equal: the kd-tree handles it
+    }
+    let target = f64::from(OCCUPANCY_PER_NEIGHBOUR) * want as f64;
+    // Floor from the cell budget: cells ≈ Π(ext/h + 1) ≤ MAX_CELLS_PER_POINT · n.
+    let min_h = |budget: f64| {
+        let mut h = max_ext / budget.cbrt();
+        while ext.iter().map(|e| e / h + 1.0).product::<f64>() > budget {
+            h *= 1.25;
+        }
+        h
+    };
+    let h_floor = min_h(MAX_CELLS_PER_POINT * n);
+    // Surface guess: area of the bounding box's largest faces spread over n / target cells.
+    let mut e = ext;
+    e.sort_by(f64::total_cmp);
+    let area = (e[2] * e[1]).max(e[2] * e[2] * 1e-6);
+    let mut h = (area * target / n).sqrt().max(h_floor);
+    let mut grid = Grid::build(points, h as f32, lo, hi);
+    let occ = n / grid.occupied() as f64;
+    if (occ / target - 1.0).abs() > 0.3 {
+        h = (h * (target / occ).sqrt()).max(h_floor);
+        grid = Grid::build(points, h as f32, lo, hi);
+    }
+    Some(grid)
+}
+
+/// Row-pointer wrapper: each row of the output is written by exactly one task (every point
+/// lives in exactly one cell), so the unsynchronised writes never alias.
+#[derive(Clone, Copy)]
+struct Rows {
+    idx: *mut u32,
+    d2: *mut f32,
+}
+unsafe impl Send for Rows {}
+unsafe impl Sync for Rows {}
+
+impl Rows {
+    /// # Safety
+    /// `row < n` and no other live reference to row `row` exists.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn row(&self, row: usize, k: usize) -> (&mut [u32], &mut [f32]) {
+        // SAFETY: guaranteed by the caller; the buffers hold n * k elements.
+        unsafe {
+            (
+                std::slice::from_raw_parts_mut(self.idx.add(row * k), k),
+                std::slice::from_raw_parts_mut(self.d2.add(row * k), k),
+            )
+        }
+    }
+}
+
+/// The self-kNN graph of `points` (validated, `k` checked) through the cell grid, with
+/// kd-tree fallback per query. Same contract and bit-identical results as
+/// [`KdIndex::self_knn`].
+pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neighbours {
+    let want = if include_self { k } else { k + 1 };
+    let n = points.len();
+    let grid = match choose_grid(points, want) {
+        Some(g) if want < n => g,
+        _ => return KdIndex::build_unchecked(points).self_knn(k, include_self),
+    };
+    let tree: OnceLock<KdIndex> = OnceLock::new();
+    let mut idx = vec![0u32; n * k];
+    let mut d2 = vec![0f32; n * k];
+    let rows = Rows { idx: idx.as_mut_ptr(), d2: d2.as_mut_ptr() };
+    let cells: Vec<u32> = (0..grid.start.len() - 1).filter(|&c| grid.start[c + 1] > grid.start[c]).map(|c| c as u32).collect();
+    let [nx, ny, _] = grid.dims;
+    cells.par_chunks(((cells.len() * 256) / n.max(1)).max(1)).for_each(|chunk| {
+        let mut cand = Candidates::default();
+        let mut keys: Vec<u64> = Vec::new();
+        let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
+        for &c in chunk {
+            let c = c as usize;
+            let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
+            cand.gather(&grid, cc);
+            for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
+                let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
+                let row = grid.ids[pos] as usize;
+                let margin = face_distance(&grid, &q, cc);
+                // Only candidates strictly inside the block's inscribed ball can be part of an
+                // accepted answer; fewer than `want` of them means the block does not decide.
+                cand.score_within(&q, margin * margin, &mut keys);
+                list.clear();
+                if keys.len() >= want {
+                    keys.select_nth_unstable(want - 1);
+                    keys[..want].sort_unstable();
+                    list.extend(keys[..want].iter().map(|&key| unpack(key)));
+                } else {
+                    tree.get_or_init(|| KdIndex::build_unchecked(points)).canonical_top(&q, want, &mut list);
+                }
+                // SAFETY: `row` < n and each row index occurs once in `grid.ids`.
+                let (ir, dr) = unsafe { rows.row(row, k) };
+                finish_self_row(row as u32, &list, include_self, ir, dr);
+            }
+        }
+    });
+    Neighbours::from_parts(k, idx, d2)
+}
+
+/// Distance from `q` (in cell `cc`) to the nearest face of its 3×3×3 block, shrunk by a few
+/// ulps so rounding can never accept a point that an outside point ties with. Block faces on
+/// the grid's outer boundary are infinitely far (no points lie beyond them).
+fn face_distance(g: &Grid, q: &Point3, cc: [usize; 3]) -> f32 {
+    let mut m = f32::INFINITY;
+    for d in 0..3 {
+        if cc[d] >= 1 {
+            m = m.min(q[d] - (g.origin[d] + (cc[d] - 1) as f32 * g.h));
+        }
+        if cc[d] + 2 < g.dims[d] {
+            m = m.min(g.origin[d] + (cc[d] + 2) as f32 * g.h - q[d]);
+        }
+    }
+    // Cell assignment and face positions are both rounded: keep a relative safety margin.
+    let scale = g.h + q.iter().fold(0f32, |a, &v| a.max(v.abs()));
+    (m - 4.0 * f32::EPSILON * scale).max(0.0)
+}
+
+/// Structure-of-arrays copy of one block's points, padded to a multiple of 8 lanes with
+/// points at infinity (their distance is +inf and never selected).
+#[derive(Default)]
+struct Candidates {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    ids: Vec<u32>,
+    len: usize,
+}
+
+impl Candidates {
+    fn gather(&mut self, g: &Grid, cc: [usize; 3]) {
+        self.xs.clear();
+        self.ys.clear();
+        self.zs.clear();
+        self.ids.clear();
+        let x0 = cc[0].saturating_sub(1);
+        let x1 = (cc[0] + 1).min(g.dims[0] - 1);
+        for z in cc[2].saturating_sub(1)..=(cc[2] + 1).min(g.dims[2] - 1) {
+            for y in cc[1].saturating_sub(1)..=(cc[1] + 1).min(g.dims[1] - 1) {
+                // Cells x0..=x1 of one (y, z) row are contiguous in the sorted order.
+                let a = g.start[g.linear([x0, y, z])] as usize;
+                let b = g.start[g.linear([x1, y, z]) + 1] as usize;
+                self.xs.extend_from_slice(&g.xs[a..b]);
+                self.ys.extend_from_slice(&g.ys[a..b]);
+                self.zs.extend_from_slice(&g.zs[a..b]);
+                self.ids.extend_from_slice(&g.ids[a..b]);
+            }
+        }
+        self.len = self.xs.len();
+        let padded = self.len.div_ceil(8) * 8;
+        for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
+            v.resize(padded, f32::INFINITY);
+        }
+    }
+
+    /// `(d², index)` packed into one `u64` per candidate with d² < `limit`, where d² is
+    /// computed exactly like [`super::sq_dist`] (separate multiply and add, no FMA) so results
+    /// match the brute-force reference bit for bit.
+    fn score_within(&self, q: &Point3, limit: f32, out: &mut Vec<u64>) {
+        out.clear();
+        let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
+        let lim = f32x8::splat(limit);
+        let lanes = self.xs.chunks_exact(8).zip(self.ys.chunks_exact(8)).zip(self.zs.chunks_exact(8));
+        for (chunk, ((x, y), z)) in lanes.enumerate() {
+            let dx = f32x8::from(<[f32; 8]>::try_from(x).expect("chunk of 8")) - qx;
+            let dy = f32x8::from(<[f32; 8]>::try_from(y).expect("chunk of 8")) - qy;
+            let dz = f32x8::from(<[f32; 8]>::try_from(z).expect("chunk of 8")) - qz;
+            let d = dx * dx + dy * dy + dz * dz;
+            let mut mask = d.simd_lt(lim).to_bitmask();
+            if mask == 0 {
+                continue;
+            }
+            let d = d.as_array();
+            while mask != 0 {
+                let j = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                out.push(pack(d[j], self.ids[chunk * 8 + j]));
+            }
+        }
+    }
+}
+
+/// `(d², index)` as one integer whose order is (distance, then index): non-negative `f32`s
+/// order like their bit patterns, so plain `u64` sorting gives the canonical tie-breaking.
+#[inline]
+fn pack(d2: f32, index: u32) -> u64 {
+    (u64::from(d2.to_bits()) << 32) | u64::from(index)
+}
+
+#[inline]
+fn unpack(key: u64) -> (f32, u32) {
+    (f32::from_bits((key >> 32) as u32), key as u32)
+}

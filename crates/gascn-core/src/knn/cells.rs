@@ -86,7 +86,7 @@ fn choose_grid(points: &[Point3], want: usize) -> Option<Grid> {
     let n = points.len() as f64;
     let ext = [0, 1, 2].map(|d| f64::from(hi[d] - lo[d]));
     let max_ext = ext.iter().copied().fold(0.0, f64::max);
-    if !(max_ext > 0.0) || !max_ext.is_finite() {
+    if max_ext <= 0.0 || !max_ext.is_finite() {
         return None; // all points equal: the kd-tree handles it
     }
     let target = f64::from(OCCUPANCY_PER_NEIGHBOUR) * want as f64;

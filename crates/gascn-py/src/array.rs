@@ -1,0 +1,195 @@
+//! NumPy arrays in and out.
+//!
+//! Inputs are validated (dimensions, shape, dtype) and copied into contiguous Rust vectors
+//! with the GIL held, whatever their memory layout (C or Fortran order, strided slices,
+//! negative strides, either byte order); the work then runs on the copies with the GIL
+//! released. Coordinates are processed in `float32` (float64 inputs are rounded once, as
+//! `astype(np.float32)` would); the core accumulates sums in `f64`.
+//!
+//! Anything that is not an `ndarray` (a list, a tuple, ...) goes through
+//! `numpy.asarray(x, dtype=float64)` first (`uint8` for colours), so nested lists of numbers
+//! work. An `ndarray` of another dtype (integers, float16, objects) is refused with a
+//! `ShapeError` rather than converted silently.
+
+use crate::error::shape_err;
+use gascn_core::Point3;
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
+use pyo3::prelude::*;
+
+/// `obj` as an ndarray: itself, or `numpy.asarray(obj, dtype=list_dtype)`.
+fn ndarray<'py>(
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    expected: &str,
+    list_dtype: &str,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    if let Ok(arr) = obj.cast::<PyUntypedArray>() {
+        return Ok(arr.clone());
+    }
+    let py = obj.py();
+    let converted = py
+        .import("numpy")?
+        .call_method1("asarray", (obj, list_dtype))
+        .map_err(|e| {
+            let ty = obj
+                .get_type()
+                .name()
+                .map_or_else(|_| "?".to_owned(), |n| n.to_string());
+            shape_err(
+                what,
+                expected,
+                &format!("a `{ty}` that numpy cannot convert ({e})"),
+            )
+        })?;
+    Ok(converted.cast_into::<PyUntypedArray>()?)
+}
+
+/// `"int64 array of shape (5, 2)"`.
+fn describe(arr: &Bound<'_, PyUntypedArray>) -> String {
+    let dtype = arr
+        .dtype()
+        .str()
+        .map_or_else(|_| "?".to_owned(), |s| s.to_string());
+    let shape = arr.shape();
+    let dims = match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    };
+    format!("{dtype} array of shape {dims}")
+}
+
+/// Copies a float32/float64 array (already checked to be one) into a row-major `Vec<f32>`.
+fn floats(arr: &Bound<'_, PyUntypedArray>, what: &str) -> PyResult<Vec<f32>> {
+    if let Ok(a) = arr.cast::<PyArrayDyn<f32>>() {
+        let ro = a
+            .try_readonly()
+            .map_err(|e| shape_err(what, "a readable array", &e.to_string()))?;
+        // `as_slice` also accepts Fortran order, whose memory order is not row-major.
+        return Ok(match ro.as_slice() {
+            Ok(s) if a.is_c_contiguous() => s.to_vec(),
+            // ndarray iterates in logical (row-major) order for any strides.
+            _ => ro.as_array().iter().copied().collect(),
+        });
+    }
+    if let Ok(a) = arr.cast::<PyArrayDyn<f64>>() {
+        let ro = a
+            .try_readonly()
+            .map_err(|e| shape_err(what, "a readable array", &e.to_string()))?;
+        // Rounds to nearest, as numpy's astype(float32); out-of-range values become ±inf and
+        // are then reported as non-finite by the core.
+        #[allow(clippy::cast_possible_truncation)]
+        return Ok(ro.as_array().iter().map(|&x| x as f32).collect());
+    }
+    // A float32/float64 of the other byte order: let numpy swap it.
+    let native = arr
+        .call_method1("astype", ("=f4",))?
+        .cast_into::<PyUntypedArray>()?;
+    floats(&native, what)
+}
+
+fn is_float(arr: &Bound<'_, PyUntypedArray>) -> bool {
+    let dt = arr.dtype();
+    dt.kind() == b'f' && matches!(dt.itemsize(), 4 | 8)
+}
+
+/// A cloud argument: a float32/float64 array of shape `[N, 3]` (N may be 0; the core rejects
+/// empty clouds where it must).
+pub(crate) fn points(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point3>> {
+    const EXPECTED: &str = "a float32 or float64 array of shape (N, 3)";
+    let arr = ndarray(obj, what, EXPECTED, "float64")?;
+    if !(arr.ndim() == 2 && arr.shape()[1] == 3 && is_float(&arr)) {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    }
+    Ok(floats(&arr, what)?
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect())
+}
+
+/// A per-point scalar argument: a float array of shape `[M]` or `[M, 1]`, or one number for
+/// all `m` points.
+pub(crate) fn per_point(obj: &Bound<'_, PyAny>, what: &str, m: usize) -> PyResult<Vec<f32>> {
+    const EXPECTED: &str = "a number or a float32/float64 array of shape (M,) or (M, 1)";
+    let is_array = obj.cast::<PyUntypedArray>().is_ok();
+    if !is_array {
+        if let Ok(x) = obj.extract::<f64>() {
+            #[allow(clippy::cast_possible_truncation)]
+            return Ok(vec![x as f32; m]);
+        }
+    }
+    let arr = ndarray(obj, what, EXPECTED, "float64")?;
+    let ok_shape = matches!(arr.shape(), [] | [_] | [_, 1]);
+    if !(ok_shape && is_float(&arr)) {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    }
+    let v = floats(&arr, what)?;
+    Ok(if arr.ndim() == 0 { vec![v[0]; m] } else { v })
+}
+
+/// A colour argument: a uint8 array of shape `[N, 3]`.
+pub(crate) fn colors(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[u8; 3]>> {
+    const EXPECTED: &str = "a uint8 array of shape (N, 3)";
+    let arr = ndarray(obj, what, EXPECTED, "uint8")?;
+    if !(arr.ndim() == 2 && arr.shape()[1] == 3) {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    }
+    let Ok(a) = arr.cast::<PyArray2<u8>>() else {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    };
+    let ro = a
+        .try_readonly()
+        .map_err(|e| shape_err(what, "a readable array", &e.to_string()))?;
+    Ok(ro
+        .as_array()
+        .rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2]])
+        .collect())
+}
+
+/// A `[N, 3]` float32 array of `points` (a fresh, writable array).
+pub(crate) fn points_out<'py>(
+    py: Python<'py>,
+    points: Vec<Point3>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let n = points.len();
+    PyArray1::from_vec(py, points.into_flattened()).reshape([n, 3])
+}
+
+/// A `[N, 3]` uint8 array of `colors`.
+pub(crate) fn colors_out<'py>(
+    py: Python<'py>,
+    colors: Vec<[u8; 3]>,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let n = colors.len();
+    PyArray1::from_vec(py, colors.into_flattened()).reshape([n, 3])
+}
+
+/// A `[rows, cols]` array of `v` (row-major, `v.len() == rows * cols`).
+pub(crate) fn table<'py, T: numpy::Element>(
+    py: Python<'py>,
+    v: Vec<T>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    PyArray1::from_vec(py, v).reshape([rows, cols])
+}
+
+/// Indices as int64, numpy's index type.
+pub(crate) fn indices_i64(v: &[u32]) -> Vec<i64> {
+    v.iter().map(|&i| i64::from(i)).collect()
+}
+
+/// Marks `arr` read-only (for arrays held by frozen objects) and returns it.
+pub(crate) fn read_only<'py, A>(arr: Bound<'py, A>) -> PyResult<Bound<'py, A>> {
+    arr.as_any().getattr("flags")?.setattr("writeable", false)?;
+    Ok(arr)
+}

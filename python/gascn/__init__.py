@@ -1,0 +1,66 @@
+"""GASCN shape completion, on NumPy arrays.
+
+Exact k-nearest neighbours, Chamfer distance and F-score, point-cloud files (PLY, PCD, NPY,
+XYZ) and the adaptive-grid densification of the GASCN paper (§3.2.2–3.2.3), implemented in
+Rust (``gascn-core``) and run with the GIL released.
+
+Point arrays are (N, 3), float32 or float64, in any memory layout; coordinates are processed
+in float32 with float64 accumulation. Errors are subclasses of :class:`GascnError` (and of
+``ValueError`` or ``RuntimeError``); file-system failures raise the usual ``OSError``
+subclasses (``FileNotFoundError``, ...).
+
+>>> import numpy as np, gascn
+>>> a = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+>>> gascn.chamfer_distance(a, a + [0.0, 0.0, 0.5])
+0.5
+"""
+
+from gascn._gascn import (
+    ChamferResult,
+    EmptyCloudError,
+    FormatError,
+    GascnError,
+    InvalidArgumentError,
+    NonFiniteError,
+    PointCloud,
+    ShapeError,
+    TorchError,
+    UnsupportedError,
+    __version__,
+    chamfer,
+    chamfer_distance,
+    densify,
+    f_score,
+    knn,
+    knn_batch,
+    metrics,
+    metrics_batch,
+    nearest,
+    read_point_cloud,
+    write_point_cloud,
+)
+
+__all__ = [
+    "ChamferResult",
+    "EmptyCloudError",
+    "FormatError",
+    "GascnError",
+    "InvalidArgumentError",
+    "NonFiniteError",
+    "PointCloud",
+    "ShapeError",
+    "TorchError",
+    "UnsupportedError",
+    "__version__",
+    "chamfer",
+    "chamfer_distance",
+    "densify",
+    "f_score",
+    "knn",
+    "knn_batch",
+    "metrics",
+    "metrics_batch",
+    "nearest",
+    "read_point_cloud",
+    "write_point_cloud",
+]

@@ -1,0 +1,135 @@
+# Type stubs of the `gascn._gascn` extension module (crates/gascn-py). Checked against the
+# built module by `python -m mypy.stubtest gascn._gascn` (tests/python/test_stubs.py).
+# Docstrings live in the Rust `///` comments; these stubs carry types only.
+
+import os
+from collections.abc import Sequence
+from typing import TypeAlias, TypedDict, final, type_check_only
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "__version__",
+    "GascnError",
+    "InvalidArgumentError",
+    "ShapeError",
+    "EmptyCloudError",
+    "NonFiniteError",
+    "FormatError",
+    "UnsupportedError",
+    "TorchError",
+    "ChamferResult",
+    "PointCloud",
+    "chamfer_distance",
+    "f_score",
+    "metrics",
+    "metrics_batch",
+    "chamfer",
+    "knn",
+    "knn_batch",
+    "nearest",
+    "read_point_cloud",
+    "write_point_cloud",
+    "densify",
+]
+
+__version__: str
+
+# A batch of clouds: a sequence of (N_i, 3) arrays, or one stacked (B, N, 3) array.
+_Clouds: TypeAlias = Sequence[ArrayLike] | NDArray[np.floating]
+
+@type_check_only
+class Metrics(TypedDict):
+    """The dict returned by `metrics` and `metrics_batch` (a typing-only name)."""
+
+    cd_l1: float
+    cd_l2: float
+    f_score: float
+    precision: float
+    recall: float
+    tau: float
+    n_pred: int
+    n_gt: int
+
+class GascnError(Exception): ...
+class InvalidArgumentError(GascnError, ValueError): ...
+class ShapeError(GascnError, ValueError): ...
+class EmptyCloudError(GascnError, ValueError): ...
+class NonFiniteError(GascnError, ValueError): ...
+class FormatError(GascnError, ValueError): ...
+class UnsupportedError(GascnError, ValueError): ...
+class TorchError(GascnError, RuntimeError): ...
+
+@final
+class ChamferResult:
+    @property
+    def cd_l1(self) -> float: ...
+    @property
+    def cd_l2(self) -> float: ...
+    @property
+    def f_score(self) -> float: ...
+    @property
+    def precision(self) -> float: ...
+    @property
+    def recall(self) -> float: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def n_pred(self) -> int: ...
+    @property
+    def n_gt(self) -> int: ...
+    @property
+    def dist_pred_to_gt(self) -> NDArray[np.float64]: ...
+    @property
+    def idx_pred_to_gt(self) -> NDArray[np.int64]: ...
+    @property
+    def dist_gt_to_pred(self) -> NDArray[np.float64]: ...
+    @property
+    def idx_gt_to_pred(self) -> NDArray[np.int64]: ...
+
+@final
+class PointCloud:
+    def __new__(
+        cls,
+        points: ArrayLike,
+        normals: ArrayLike | None = None,
+        colors: ArrayLike | None = None,
+    ) -> PointCloud: ...
+    @property
+    def points(self) -> NDArray[np.float32]: ...
+    @property
+    def normals(self) -> NDArray[np.float32] | None: ...
+    @property
+    def colors(self) -> NDArray[np.uint8] | None: ...
+    def __len__(self) -> int: ...
+
+def chamfer_distance(a: ArrayLike, b: ArrayLike, kind: str = "l1") -> float: ...
+def f_score(a: ArrayLike, b: ArrayLike, tau: float = 0.01) -> float: ...
+def metrics(pred: ArrayLike, gt: ArrayLike, tau: float = 0.01) -> Metrics: ...
+def metrics_batch(
+    preds: _Clouds, gts: _Clouds, tau: float = 0.01
+) -> list[Metrics]: ...
+def chamfer(pred: ArrayLike, gt: ArrayLike, tau: float = 0.01) -> ChamferResult: ...
+def knn(
+    points: ArrayLike, k: int, include_self: bool = True
+) -> tuple[NDArray[np.int64], NDArray[np.float32]]: ...
+def knn_batch(
+    clouds: _Clouds, k: int, include_self: bool = True
+) -> list[tuple[NDArray[np.int64], NDArray[np.float32]]]: ...
+def nearest(a: ArrayLike, b: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
+def read_point_cloud(path: str | os.PathLike[str]) -> PointCloud: ...
+def write_point_cloud(
+    path: str | os.PathLike[str],
+    points: ArrayLike | PointCloud,
+    normals: ArrayLike | None = None,
+    colors: ArrayLike | None = None,
+    format: str | None = None,
+) -> None: ...
+def densify(
+    centers: ArrayLike,
+    normals: ArrayLike,
+    sigma: ArrayLike,
+    grid_size: int = 4,
+    side: float = 0.1,
+) -> NDArray[np.float32]: ...

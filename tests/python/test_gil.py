@@ -1,0 +1,48 @@
+"""Long work runs with the GIL released: Python keeps running beside it."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+import gascn
+
+
+def test_knn_releases_the_gil() -> None:
+    pts = np.random.default_rng(1).random((200_000, 3), dtype=np.float32)
+    gascn.knn(pts[:1000], 16)  # warm up the thread pool
+
+    # How fast this thread counts on its own, to scale the threshold to the machine.
+    t0 = time.perf_counter()
+    n = 0
+    while time.perf_counter() - t0 < 0.05:
+        n += 1
+    rate = n / (time.perf_counter() - t0)
+
+    started, done = threading.Event(), threading.Event()
+    elapsed: list[float] = []
+
+    def work() -> None:
+        started.set()
+        t = time.perf_counter()
+        gascn.knn(pts, 16)
+        elapsed.append(time.perf_counter() - t)
+        done.set()
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    started.wait()
+    counter = 0
+    while not done.is_set():
+        counter += 1
+    worker.join()
+
+    # While a call holds the GIL this loop cannot run; released, it runs throughout (on a
+    # shared core, at some fraction of its solo rate). Measured on 2 cores: ≈ 1.9 × the solo
+    # rate for knn (the bare loop is faster than the timed one), ≈ 0.04 × for a GIL-holding
+    # call of the same length (`sorted` of a 3M-float list).
+    (duration,) = elapsed
+    assert duration > 0.05, "the workload is too small to tell"
+    assert counter > 0.25 * rate * duration, (counter, rate, duration)

@@ -12,7 +12,7 @@
 //!   unsquared distance in the clouds' units, default [`DEFAULT_TAU`] = 0.01. F = 0 when
 //!   P + R = 0.
 //!
-//! Nearest neighbours are exact (kd-tree search in `f32`, distances re-evaluated in `f64`) and
+//! Nearest neighbours are exact (cell-grid or kd-tree search in `f32`, distances re-evaluated in `f64`) and
 //! every sum accumulates in `f64`. The API returns raw values; human-facing output (the CLI)
 //! scales CD-L1 by 10³ and CD-L2 by 10⁴, the convention of the completion literature.
 //!
@@ -22,7 +22,7 @@ pub mod tensor;
 
 use crate::cloud::{validate, Point3};
 use crate::error::Result;
-use crate::knn::{KdIndex, Nearest};
+use crate::knn::{nearest_unchecked, Nearest};
 use rayon::prelude::*;
 
 /// Default F-score threshold τ (unsquared distance, the clouds' units).
@@ -99,7 +99,7 @@ fn check_tau(tau: f64) -> Result<()> {
 
 /// Exact nearest neighbours both ways and the metrics, for `pred` against `gt`.
 ///
-/// Both trees are built and queried in parallel.
+/// Both directions are built and queried in parallel.
 ///
 /// # Errors
 /// Empty or non-finite clouds; `tau` not positive and finite.
@@ -124,10 +124,8 @@ pub fn chamfer(pred: &[Point3], gt: &[Point3], tau: f64) -> Result<ChamferReport
 }
 
 fn chamfer_unchecked(pred: &[Point3], gt: &[Point3], tau: f64) -> ChamferReport {
-    let (tree_pred, tree_gt) =
-        rayon::join(|| KdIndex::build_unchecked(pred), || KdIndex::build_unchecked(gt));
     let (pred_to_gt, gt_to_pred) =
-        rayon::join(|| tree_gt.nearest_unchecked(pred), || tree_pred.nearest_unchecked(gt));
+        rayon::join(|| nearest_unchecked(pred, gt), || nearest_unchecked(gt, pred));
     let metrics = Metrics::from_distances(&pred_to_gt.distances, &gt_to_pred.distances, tau);
     ChamferReport { metrics, pred_to_gt, gt_to_pred }
 }

@@ -12,15 +12,21 @@
 //! answered by the kd-tree ([`super::KdIndex`]); the cell size only decides how often.
 
 use super::kdtree::{finish_self_row, KdIndex};
-use super::Neighbours;
+use super::{dist_f64, Nearest, Neighbours};
 use crate::cloud::{bounds, Point3};
 use rayon::prelude::*;
 use std::sync::OnceLock;
 use wide::f32x8;
 
-/// Target mean number of points per non-empty cell, relative to the number of neighbours
-/// wanted: the block then holds ~k·27/… candidates on a surface and most queries pass.
-const OCCUPANCY_PER_NEIGHBOUR: f32 = 0.4;
+/// Target mean number of points per non-empty cell for a kNN graph, per neighbour wanted: on a
+/// surface the 3×3×3 block then holds ~4–5 k candidates and ~99% of queries are decided by it.
+const OCCUPANCY_PER_NEIGHBOUR: f64 = 0.4;
+/// Target occupancy for nearest-point queries (k = 1): a little coarser than 0.4 so queries a
+/// bit off the target surface (predictions) still find their nearest point inside the block.
+const OCCUPANCY_NEAREST: f64 = 2.0;
+/// Nearest-point queries are grouped by super-cells of `SUPER`³ cells, and each group scores the
+/// block of cells one ring around its super-cell: one gather serves ~`SUPER`³× more queries.
+const SUPER: usize = 2;
 /// Never allocate more than this many cells per point (collinear data, far outliers).
 const MAX_CELLS_PER_POINT: f64 = 8.0;
 
@@ -81,7 +87,7 @@ impl Grid {
 
 /// Picks the cell size: a first guess from the bounding box, corrected once from the measured
 /// occupancy (surfaces and volumes scale differently, one correction lands close for both).
-fn choose_grid(points: &[Point3], want: usize) -> Option<Grid> {
+fn choose_grid(points: &[Point3], target: f64) -> Option<Grid> {
     let (lo, hi) = bounds(points)?;
     let n = points.len() as f64;
     let ext = [0, 1, 2].map(|d| f64::from(hi[d] - lo[d]));
@@ -89,7 +95,6 @@ fn choose_grid(points: &[Point3], want: usize) -> Option<Grid> {
     if max_ext <= 0.0 || !max_ext.is_finite() {
         return None; // all points equal: the kd-tree handles it
     }
-    let target = f64::from(OCCUPANCY_PER_NEIGHBOUR) * want as f64;
     // Floor from the cell budget: cells ≈ Π(ext/h + 1) ≤ MAX_CELLS_PER_POINT · n.
     let min_h = |budget: f64| {
         let mut h = max_ext / budget.cbrt();
@@ -144,7 +149,7 @@ impl Rows {
 pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neighbours {
     let want = if include_self { k } else { k + 1 };
     let n = points.len();
-    let grid = match choose_grid(points, want) {
+    let grid = match choose_grid(points, OCCUPANCY_PER_NEIGHBOUR * want as f64) {
         Some(g) if want < n => g,
         _ => return KdIndex::build_unchecked(points).self_knn(k, include_self),
     };
@@ -161,11 +166,12 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
         for &c in chunk {
             let c = c as usize;
             let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
-            cand.gather(&grid, cc);
+            let block = Block::around(&grid, cc, 1);
+            cand.gather(&grid, &block);
             for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
                 let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
                 let row = grid.ids[pos] as usize;
-                let margin = face_distance(&grid, &q, cc);
+                let margin = face_distance(&grid, &q, &block);
                 // Only candidates strictly inside the block's inscribed ball can be part of an
                 // accepted answer; fewer than `want` of them means the block does not decide.
                 cand.score_within(&q, margin * margin, &mut keys);
@@ -186,22 +192,124 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
     Neighbours::from_parts(k, idx, d2)
 }
 
-/// Distance from `q` (in cell `cc`) to the nearest face of its 3×3×3 block, shrunk by a few
-/// ulps so rounding can never accept a point that an outside point ties with. Block faces on
-/// the grid's outer boundary are infinitely far (no points lie beyond them).
-fn face_distance(g: &Grid, q: &Point3, cc: [usize; 3]) -> f32 {
+/// For each query point its nearest target point (ties: the smallest index) through a grid on
+/// `target`, queries grouped by cell; kd-tree fallback for queries the block does not decide
+/// (e.g. far from the target). Inputs are validated.
+pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
+    let grid = match choose_grid(target, OCCUPANCY_NEAREST) {
+        Some(g) if target.len() > 1 => g,
+        _ => return KdIndex::build_unchecked(target).nearest_unchecked(query),
+    };
+    let n = query.len();
+    // Bin the queries into super-cells of the target grid (clamped at its border, see
+    // face_distance).
+    let sdims = grid.dims.map(|d| d.div_ceil(SUPER));
+    let super_of = |q: &Point3| {
+        let c = grid.cell_of(q);
+        c[0] / SUPER + sdims[0] * (c[1] / SUPER + sdims[1] * (c[2] / SUPER))
+    };
+    let qcell: Vec<u32> = query.iter().map(|q| super_of(q) as u32).collect();
+    let ncell = sdims[0] * sdims[1] * sdims[2];
+    let mut qstart = vec![0u32; ncell + 1];
+    for &c in &qcell {
+        qstart[c as usize + 1] += 1;
+    }
+    for c in 0..ncell {
+        qstart[c + 1] += qstart[c];
+    }
+    let mut order = vec![0u32; n];
+    let mut fill = qstart.clone();
+    for (i, &c) in qcell.iter().enumerate() {
+        order[fill[c as usize] as usize] = i as u32;
+        fill[c as usize] += 1;
+    }
+    let cells: Vec<u32> = (0..ncell).filter(|&c| qstart[c + 1] > qstart[c]).map(|c| c as u32).collect();
+    let tree: OnceLock<KdIndex> = OnceLock::new();
+    let mut out = Nearest { indices: vec![0; n], distances: vec![0.0; n] };
+    let slots = Slots { idx: out.indices.as_mut_ptr(), dist: out.distances.as_mut_ptr() };
+    let [sx, sy, _] = sdims;
+    cells.par_chunks(((cells.len() * 512) / n.max(1)).max(1)).for_each(|chunk| {
+        let mut cand = Candidates::default();
+        for &c in chunk {
+            let c = c as usize;
+            let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
+            let block = Block::around(&grid, first, SUPER);
+            cand.gather(&grid, &block);
+            for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
+                let q = &query[i as usize];
+                let margin = face_distance(&grid, q, &block);
+                let j = match cand.nearest_within(q, margin * margin) {
+                    Some((_, j)) => j,
+                    None => {
+                        let mut list = Vec::with_capacity(2);
+                        tree.get_or_init(|| KdIndex::build_unchecked(target)).canonical_top(q, 1, &mut list);
+                        list[0].1
+                    }
+                };
+                // SAFETY: each query index occurs exactly once in `order`.
+                unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+            }
+        }
+    });
+    out
+}
+
+/// Output slots of [`nearest`], written once each from parallel tasks.
+#[derive(Clone, Copy)]
+struct Slots {
+    idx: *mut u32,
+    dist: *mut f64,
+}
+unsafe impl Send for Slots {}
+unsafe impl Sync for Slots {}
+
+impl Slots {
+    /// # Safety
+    /// `i` is in bounds and written by no other task.
+    unsafe fn set(&self, i: usize, j: u32, d: f64) {
+        // SAFETY: guaranteed by the caller.
+        unsafe {
+            *self.idx.add(i) = j;
+            *self.dist.add(i) = d;
+        }
+    }
+}
+
+/// A lower bound on the distance from `q` to any grid point outside the 3×3×3 block around
+/// cell `cc`: the distance to the block's nearest face, shrunk by a few ulps so rounding can
+/// never accept a point that an outside point ties with. Faces on the grid's outer boundary
+/// do not count (no points lie beyond them), which also makes the bound valid for queries
+/// outside the grid that were clamped into a border cell.
+#[allow(clippy::needless_range_loop)] // d indexes four arrays at once
+fn face_distance(g: &Grid, q: &Point3, block: &Block) -> f32 {
     let mut m = f32::INFINITY;
     for d in 0..3 {
-        if cc[d] >= 1 {
-            m = m.min(q[d] - (g.origin[d] + (cc[d] - 1) as f32 * g.h));
+        if block.lo[d] > 0 {
+            m = m.min(q[d] - (g.origin[d] + block.lo[d] as f32 * g.h));
         }
-        if cc[d] + 2 < g.dims[d] {
-            m = m.min(g.origin[d] + (cc[d] + 2) as f32 * g.h - q[d]);
+        if block.hi[d] + 1 < g.dims[d] {
+            m = m.min(g.origin[d] + (block.hi[d] + 1) as f32 * g.h - q[d]);
         }
     }
     // Cell assignment and face positions are both rounded: keep a relative safety margin.
     let scale = g.h + q.iter().fold(0f32, |a, &v| a.max(v.abs()));
     (m - 4.0 * f32::EPSILON * scale).max(0.0)
+}
+
+/// An inclusive box of cells `lo..=hi` per axis.
+struct Block {
+    lo: [usize; 3],
+    hi: [usize; 3],
+}
+
+impl Block {
+    /// The cells `first..first + span` per axis plus one ring around them, clipped to the grid.
+    fn around(g: &Grid, first: [usize; 3], span: usize) -> Block {
+        Block {
+            lo: first.map(|c| c.saturating_sub(1)),
+            hi: [0, 1, 2].map(|d| (first[d] + span).min(g.dims[d] - 1)),
+        }
+    }
 }
 
 /// Structure-of-arrays copy of one block's points, padded to a multiple of 8 lanes with
@@ -213,18 +321,21 @@ struct Candidates {
     zs: Vec<f32>,
     ids: Vec<u32>,
     len: usize,
+    /// The same coordinates as 8-lane vectors, so the scoring loop loads them directly.
+    x8: Vec<f32x8>,
+    y8: Vec<f32x8>,
+    z8: Vec<f32x8>,
 }
 
 impl Candidates {
-    fn gather(&mut self, g: &Grid, cc: [usize; 3]) {
+    fn gather(&mut self, g: &Grid, b: &Block) {
         self.xs.clear();
         self.ys.clear();
         self.zs.clear();
         self.ids.clear();
-        let x0 = cc[0].saturating_sub(1);
-        let x1 = (cc[0] + 1).min(g.dims[0] - 1);
-        for z in cc[2].saturating_sub(1)..=(cc[2] + 1).min(g.dims[2] - 1) {
-            for y in cc[1].saturating_sub(1)..=(cc[1] + 1).min(g.dims[1] - 1) {
+        let (x0, x1) = (b.lo[0], b.hi[0]);
+        for z in b.lo[2]..=b.hi[2] {
+            for y in b.lo[1]..=b.hi[1] {
                 // Cells x0..=x1 of one (y, z) row are contiguous in the sorted order.
                 let a = g.start[g.linear([x0, y, z])] as usize;
                 let b = g.start[g.linear([x1, y, z]) + 1] as usize;
@@ -239,6 +350,43 @@ impl Candidates {
         for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
             v.resize(padded, f32::INFINITY);
         }
+        let lanes = |v: &[f32], out: &mut Vec<f32x8>| {
+            out.clear();
+            out.extend(v.chunks_exact(8).map(|c| f32x8::from(<[f32; 8]>::try_from(c).expect("chunk of 8"))));
+        };
+        lanes(&self.xs, &mut self.x8);
+        lanes(&self.ys, &mut self.y8);
+        lanes(&self.zs, &mut self.z8);
+    }
+
+    /// The nearest candidate `(d², index)` if it is closer than `sqrt(limit)`; among equally
+    /// near candidates the smallest index (the canonical answer). d² as in [`Self::score_within`].
+    fn nearest_within(&self, q: &Point3, limit: f32) -> Option<(f32, u32)> {
+        let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
+        let dist = |c: usize| {
+            let (dx, dy, dz) = (self.x8[c] - qx, self.y8[c] - qy, self.z8[c] - qz);
+            dx * dx + dy * dy + dz * dz
+        };
+        let mut best = f32x8::splat(f32::INFINITY);
+        for c in 0..self.x8.len() {
+            best = best.min(dist(c));
+        }
+        let dmin = best.as_array().iter().copied().fold(f32::INFINITY, f32::min);
+        if dmin >= limit {
+            return None;
+        }
+        // Second pass: the smallest index among the candidates at exactly dmin.
+        let target = f32x8::splat(dmin);
+        let mut id = u32::MAX;
+        for c in 0..self.x8.len() {
+            let mut mask = dist(c).simd_eq(target).to_bitmask();
+            while mask != 0 {
+                let j = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                id = id.min(self.ids[c * 8 + j]);
+            }
+        }
+        Some((dmin, id))
     }
 
     /// `(d², index)` packed into one `u64` per candidate with d² < `limit`, where d² is
@@ -248,11 +396,8 @@ impl Candidates {
         out.clear();
         let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
         let lim = f32x8::splat(limit);
-        let lanes = self.xs.chunks_exact(8).zip(self.ys.chunks_exact(8)).zip(self.zs.chunks_exact(8));
-        for (chunk, ((x, y), z)) in lanes.enumerate() {
-            let dx = f32x8::from(<[f32; 8]>::try_from(x).expect("chunk of 8")) - qx;
-            let dy = f32x8::from(<[f32; 8]>::try_from(y).expect("chunk of 8")) - qy;
-            let dz = f32x8::from(<[f32; 8]>::try_from(z).expect("chunk of 8")) - qz;
+        for (chunk, ((&x, &y), &z)) in self.x8.iter().zip(&self.y8).zip(&self.z8).enumerate() {
+            let (dx, dy, dz) = (x - qx, y - qy, z - qz);
             let d = dx * dx + dy * dy + dz * dz;
             let mut mask = d.simd_lt(lim).to_bitmask();
             if mask == 0 {

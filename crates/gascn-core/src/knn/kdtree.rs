@@ -66,8 +66,7 @@ impl KdIndex {
 
     /// For each query point, the nearest indexed point and its `f64` Euclidean distance.
     ///
-    /// When several indexed points are at exactly the same distance, one of them is returned
-    /// (always the same one for the same input).
+    /// When several indexed points are at exactly the same distance, the smallest index wins.
     ///
     /// # Errors
     /// An empty or non-finite `query`.
@@ -83,10 +82,12 @@ impl KdIndex {
             .zip(out.distances.par_chunks_mut(ROWS_PER_TASK * 4))
             .zip(query.par_chunks(ROWS_PER_TASK * 4))
             .for_each(|((idx, dist), qs)| {
+                let mut scratch = Vec::with_capacity(3);
                 for ((i, d), q) in idx.iter_mut().zip(dist.iter_mut()).zip(qs) {
-                    let r = self.tree.query(q).nearest_one::<Metric>().execute();
-                    *i = r.item;
-                    *d = dist_f64(q, &self.points[r.item as usize]);
+                    // The canonical answer (smallest index among exact ties), like every path.
+                    self.canonical_top(q, 1, &mut scratch);
+                    *i = scratch[0].1;
+                    *d = dist_f64(q, &self.points[*i as usize]);
                 }
             });
         out

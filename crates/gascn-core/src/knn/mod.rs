@@ -163,7 +163,7 @@ pub fn knn_batch(clouds: &[&[Point3]], k: usize, opts: &KnnOptions) -> Result<Ve
     Ok(clouds.par_iter().map(|c| cells::self_knn(c, k, opts.include_self)).collect())
 }
 
-/// For each point of `query`, its nearest point in `target`.
+/// For each point of `query`, its nearest point in `target` (ties: the smallest index).
 ///
 /// # Errors
 /// [`Error::EmptyCloud`] or [`Error::NonFinite`] for either cloud.
@@ -181,7 +181,7 @@ pub fn knn_batch(clouds: &[&[Point3]], k: usize, opts: &KnnOptions) -> Result<Ve
 pub fn nearest(query: &[Point3], target: &[Point3]) -> Result<Nearest> {
     validate(query, "query")?;
     validate(target, "target")?;
-    Ok(KdIndex::build_unchecked(target).nearest_unchecked(query))
+    Ok(cells::nearest(query, target))
 }
 
 /// For each point of `query`, its `k` nearest points in `target`, nearest first.
@@ -193,6 +193,10 @@ pub fn knn_cross(query: &[Point3], target: &[Point3], k: usize) -> Result<Neighb
     validate(target, "target")?;
     check_k(k, target.len(), true, "the target cloud")?;
     Ok(KdIndex::build_unchecked(target).knn_unchecked(query, k))
+}
+
+pub(crate) fn nearest_unchecked(query: &[Point3], target: &[Point3]) -> Nearest {
+    cells::nearest(query, target)
 }
 
 /// Squared Euclidean distance in `f32`, in the kd-tree's own evaluation order.

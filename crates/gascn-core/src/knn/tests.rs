@@ -27,7 +27,7 @@ fn check_all(points: &[Point3], k: usize) {
     assert_same(&knn_cross(&points[..points.len() / 2 + 1], points, k).unwrap(), &brute::knn_cross(&points[..points.len() / 2 + 1], points, k));
     let nn = nearest(points, &points[..points.len() / 3 + 1]).unwrap();
     let reference = brute::nearest(points, &points[..points.len() / 3 + 1]);
-    assert_eq!(nn.distances, reference.distances);
+    assert_eq!(nn, reference);
 }
 
 #[test]
@@ -191,4 +191,19 @@ fn cell_grid_path_equals_kd_tree_path_on_surfaces_and_outliers() {
             assert_same(&fast, &tree);
         }
     }
+}
+
+#[test]
+fn nearest_through_cells_equals_brute_force_near_and_far() {
+    // Queries on, near, and far from the target (far ones fall back to the kd-tree), and a
+    // target with duplicates (ties resolved to the smallest index on both paths).
+    let target = random_cloud(3000, 90, 1.0);
+    let mut query = random_cloud(800, 91, 1.0);
+    query.extend(random_cloud(50, 92, 1.0).iter().map(|p| [p[0] * 40.0 - 20.0, p[1] - 5.0, p[2] + 3.0]));
+    query.extend_from_slice(&target[..100]);
+    assert_eq!(nearest(&query, &target).unwrap(), brute::nearest(&query, &target));
+    let dup: Vec<Point3> = (0..600).map(|i| target[i % 150]).collect();
+    assert_eq!(nearest(&query, &dup).unwrap(), brute::nearest(&query, &dup));
+    let flat: Vec<Point3> = target.iter().map(|p| [p[0], p[1], 0.0]).collect();
+    assert_eq!(nearest(&query, &flat).unwrap(), brute::nearest(&query, &flat));
 }

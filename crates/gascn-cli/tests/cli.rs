@@ -1,0 +1,129 @@
+//! End-to-end tests of the `gascn-cli` binary: outputs, exit codes, error messages.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn example(name: &str) -> PathBuf {
+    repo().join("examples/data").join(name)
+}
+
+fn cli(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli")).args(args).output().expect("the binary runs")
+}
+
+fn s(p: &Path) -> &std::ffi::OsStr {
+    p.as_os_str()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn metrics_json_equals_the_library() {
+    let (pred, gt) = (example("006_mustard_bottle_partial.pcd"), example("006_mustard_bottle.ply"));
+    let out = cli(&["metrics".as_ref(), s(&pred), s(&gt), "--json".as_ref(), "--tau".as_ref(), "0.005".as_ref()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
+    let p = gascn_core::io::read_point_cloud(&pred).unwrap();
+    let g = gascn_core::io::read_point_cloud(&gt).unwrap();
+    let m = gascn_core::chamfer::metrics(&p.points, &g.points, 0.005).unwrap();
+    assert_eq!(v["cd_l1"].as_f64().unwrap(), m.cd_l1);
+    assert_eq!(v["cd_l2"].as_f64().unwrap(), m.cd_l2);
+    assert_eq!(v["f_score"].as_f64().unwrap(), m.f_score);
+    assert_eq!(v["tau"].as_f64().unwrap(), 0.005);
+    assert_eq!(v["n_pred"].as_u64().unwrap(), p.len() as u64);
+    // A partial scan of the object: every predicted point is on the object, not all of the
+    // object is covered.
+    assert!(m.precision > 0.99 && m.recall < 0.9, "{m:?}");
+}
+
+#[test]
+fn metrics_human_output_is_scaled() {
+    let (pred, gt) = (example("006_mustard_bottle_partial.pcd"), example("006_mustard_bottle.ply"));
+    let out = cli(&["metrics".as_ref(), s(&pred), s(&gt)]);
+    assert!(out.status.success());
+    let stdout = text(&out.stdout);
+    let p = gascn_core::io::read_point_cloud(&pred).unwrap();
+    let g = gascn_core::io::read_point_cloud(&gt).unwrap();
+    let m = gascn_core::chamfer::metrics(&p.points, &g.points, 0.01).unwrap();
+    assert!(stdout.contains(&format!("CD-L1 x1e3    {:.4}", m.cd_l1 * 1e3)), "{stdout}");
+    assert!(stdout.contains(&format!("CD-L2 x1e4    {:.4}", m.cd_l2 * 1e4)), "{stdout}");
+    assert!(stdout.contains("F-score@0.01"), "{stdout}");
+}
+
+#[test]
+fn convert_round_trips_and_info_reports() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = example("006_mustard_bottle.ply");
+    let original = gascn_core::io::read_point_cloud(&src).unwrap();
+    let mut last = src.clone();
+    for (name, to) in [("a.pcd", None), ("b.npy", None), ("c.txt", Some("xyz")), ("d.ply", Some("ply-ascii")), ("e.pcd", Some("pcd-compressed"))] {
+        let dst = dir.path().join(name);
+        let mut args: Vec<&std::ffi::OsStr> = vec!["convert".as_ref(), s(&last), s(&dst)];
+        if let Some(f) = to {
+            args.extend([std::ffi::OsStr::new("--to"), std::ffi::OsStr::new(f)]);
+        }
+        if name == "d.ply" {
+            args.extend([std::ffi::OsStr::new("--from"), std::ffi::OsStr::new("xyz")]);
+        }
+        let out = cli(&args);
+        assert!(out.status.success(), "{name}: {}", text(&out.stderr));
+        let back = gascn_core::io::read_point_cloud(&dst).unwrap();
+        assert_eq!(back.points.len(), original.points.len(), "{name}");
+        for (a, b) in back.points.iter().zip(&original.points) {
+            for d in 0..3 {
+                // The XYZ text hop keeps a float32's shortest round-trip representation.
+                assert!((a[d] - b[d]).abs() <= 1e-7, "{name}: {a:?} vs {b:?}");
+            }
+        }
+        last = dst;
+    }
+    let out = cli(&["info".as_ref(), s(&last), "--json".as_ref()]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["points"].as_u64().unwrap(), original.len() as u64);
+    let (lo, _) = original.bounds().unwrap();
+    assert_eq!(v["min"][2].as_f64().unwrap() as f32, lo[2]);
+}
+
+#[test]
+fn failures_name_the_file_and_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.ply");
+    let out = cli(&["info".as_ref(), s(&missing)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("nope.ply"), "{}", text(&out.stderr));
+
+    let broken = dir.path().join("broken.ply");
+    std::fs::write(&broken, b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00").unwrap();
+    let out = cli(&["metrics".as_ref(), s(&broken), s(&example("006_mustard_bottle.ply"))]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.starts_with("error: ") && err.contains("broken.ply"), "{err}");
+
+    let out = cli(&["metrics".as_ref(), s(&example("006_mustard_bottle.ply")), s(&example("006_mustard_bottle.ply")), "--tau=-1".as_ref()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("tau"));
+
+    // A failed conversion leaves nothing behind.
+    let dst = dir.path().join("out.pcd");
+    let out = cli(&["convert".as_ref(), s(&broken), s(&dst)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(std::fs::read_dir(dir.path()).unwrap().all(|e| e.unwrap().file_name() != "out.pcd"));
+}
+
+#[test]
+fn usage_errors_exit_2_and_help_exits_0() {
+    assert_eq!(cli(&["metrics".as_ref()]).status.code(), Some(2));
+    assert_eq!(cli(&["frobnicate".as_ref()]).status.code(), Some(2));
+    let help = cli(&["metrics".as_ref(), "--help".as_ref()]);
+    assert_eq!(help.status.code(), Some(0));
+    let h = text(&help.stdout);
+    assert!(h.contains("CD-L1") && h.contains("--tau") && h.contains("Exit status"), "{h}");
+    assert_eq!(cli(&["--version".as_ref()]).status.code(), Some(0));
+}

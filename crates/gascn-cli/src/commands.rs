@@ -179,8 +179,14 @@ fn info(a: &InfoArgs) -> Result<()> {
         println!("attributes  {}", attributes.join(", "));
         println!("min         {:.6} {:.6} {:.6}", lo[0], lo[1], lo[2]);
         println!("max         {:.6} {:.6} {:.6}", hi[0], hi[1], hi[2]);
-        println!("extent      {:.6} {:.6} {:.6}", extent[0], extent[1], extent[2]);
-        println!("centroid    {:.6} {:.6} {:.6}", centroid[0], centroid[1], centroid[2]);
+        println!(
+            "extent      {:.6} {:.6} {:.6}",
+            extent[0], extent[1], extent[2]
+        );
+        println!(
+            "centroid    {:.6} {:.6} {:.6}",
+            centroid[0], centroid[1], centroid[2]
+        );
     }
     Ok(())
 }

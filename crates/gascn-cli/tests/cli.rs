@@ -12,7 +12,10 @@ fn example(name: &str) -> PathBuf {
 }
 
 fn cli(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli")).args(args).output().expect("the binary runs")
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
 }
 
 fn s(p: &Path) -> &std::ffi::OsStr {
@@ -25,8 +28,18 @@ fn text(b: &[u8]) -> String {
 
 #[test]
 fn metrics_json_equals_the_library() {
-    let (pred, gt) = (example("006_mustard_bottle_partial.pcd"), example("006_mustard_bottle.ply"));
-    let out = cli(&["metrics".as_ref(), s(&pred), s(&gt), "--json".as_ref(), "--tau".as_ref(), "0.005".as_ref()]);
+    let (pred, gt) = (
+        example("006_mustard_bottle_partial.pcd"),
+        example("006_mustard_bottle.ply"),
+    );
+    let out = cli(&[
+        "metrics".as_ref(),
+        s(&pred),
+        s(&gt),
+        "--json".as_ref(),
+        "--tau".as_ref(),
+        "0.005".as_ref(),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
     let p = gascn_core::io::read_point_cloud(&pred).unwrap();
@@ -44,15 +57,24 @@ fn metrics_json_equals_the_library() {
 
 #[test]
 fn metrics_human_output_is_scaled() {
-    let (pred, gt) = (example("006_mustard_bottle_partial.pcd"), example("006_mustard_bottle.ply"));
+    let (pred, gt) = (
+        example("006_mustard_bottle_partial.pcd"),
+        example("006_mustard_bottle.ply"),
+    );
     let out = cli(&["metrics".as_ref(), s(&pred), s(&gt)]);
     assert!(out.status.success());
     let stdout = text(&out.stdout);
     let p = gascn_core::io::read_point_cloud(&pred).unwrap();
     let g = gascn_core::io::read_point_cloud(&gt).unwrap();
     let m = gascn_core::chamfer::metrics(&p.points, &g.points, 0.01).unwrap();
-    assert!(stdout.contains(&format!("CD-L1 x1e3    {:.4}", m.cd_l1 * 1e3)), "{stdout}");
-    assert!(stdout.contains(&format!("CD-L2 x1e4    {:.4}", m.cd_l2 * 1e4)), "{stdout}");
+    assert!(
+        stdout.contains(&format!("CD-L1 x1e3    {:.4}", m.cd_l1 * 1e3)),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains(&format!("CD-L2 x1e4    {:.4}", m.cd_l2 * 1e4)),
+        "{stdout}"
+    );
     assert!(stdout.contains("F-score@0.01"), "{stdout}");
 }
 
@@ -62,7 +84,13 @@ fn convert_round_trips_and_info_reports() {
     let src = example("006_mustard_bottle.ply");
     let original = gascn_core::io::read_point_cloud(&src).unwrap();
     let mut last = src.clone();
-    for (name, to) in [("a.pcd", None), ("b.npy", None), ("c.txt", Some("xyz")), ("d.ply", Some("ply-ascii")), ("e.pcd", Some("pcd-compressed"))] {
+    for (name, to) in [
+        ("a.pcd", None),
+        ("b.npy", None),
+        ("c.txt", Some("xyz")),
+        ("d.ply", Some("ply-ascii")),
+        ("e.pcd", Some("pcd-compressed")),
+    ] {
         let dst = dir.path().join(name);
         let mut args: Vec<&std::ffi::OsStr> = vec!["convert".as_ref(), s(&last), s(&dst)];
         if let Some(f) = to {
@@ -97,16 +125,32 @@ fn failures_name_the_file_and_exit_1() {
     let missing = dir.path().join("nope.ply");
     let out = cli(&["info".as_ref(), s(&missing)]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(text(&out.stderr).contains("nope.ply"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("nope.ply"),
+        "{}",
+        text(&out.stderr)
+    );
 
     let broken = dir.path().join("broken.ply");
     std::fs::write(&broken, b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00").unwrap();
-    let out = cli(&["metrics".as_ref(), s(&broken), s(&example("006_mustard_bottle.ply"))]);
+    let out = cli(&[
+        "metrics".as_ref(),
+        s(&broken),
+        s(&example("006_mustard_bottle.ply")),
+    ]);
     assert_eq!(out.status.code(), Some(1));
     let err = text(&out.stderr);
-    assert!(err.starts_with("error: ") && err.contains("broken.ply"), "{err}");
+    assert!(
+        err.starts_with("error: ") && err.contains("broken.ply"),
+        "{err}"
+    );
 
-    let out = cli(&["metrics".as_ref(), s(&example("006_mustard_bottle.ply")), s(&example("006_mustard_bottle.ply")), "--tau=-1".as_ref()]);
+    let out = cli(&[
+        "metrics".as_ref(),
+        s(&example("006_mustard_bottle.ply")),
+        s(&example("006_mustard_bottle.ply")),
+        "--tau=-1".as_ref(),
+    ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("tau"));
 
@@ -114,7 +158,9 @@ fn failures_name_the_file_and_exit_1() {
     let dst = dir.path().join("out.pcd");
     let out = cli(&["convert".as_ref(), s(&broken), s(&dst)]);
     assert_eq!(out.status.code(), Some(1));
-    assert!(std::fs::read_dir(dir.path()).unwrap().all(|e| e.unwrap().file_name() != "out.pcd"));
+    assert!(std::fs::read_dir(dir.path())
+        .unwrap()
+        .all(|e| e.unwrap().file_name() != "out.pcd"));
 }
 
 #[test]
@@ -124,6 +170,9 @@ fn usage_errors_exit_2_and_help_exits_0() {
     let help = cli(&["metrics".as_ref(), "--help".as_ref()]);
     assert_eq!(help.status.code(), Some(0));
     let h = text(&help.stdout);
-    assert!(h.contains("CD-L1") && h.contains("--tau") && h.contains("Exit status"), "{h}");
+    assert!(
+        h.contains("CD-L1") && h.contains("--tau") && h.contains("Exit status"),
+        "{h}"
+    );
     assert_eq!(cli(&["--version".as_ref()]).status.code(), Some(0));
 }

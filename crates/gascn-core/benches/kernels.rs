@@ -17,11 +17,19 @@ fn sphere(n: usize, seed: u64, jitter: f32) -> Vec<Point3> {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);
     (0..n)
         .map(|_| loop {
-            let v: [f32; 3] = [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)];
+            let v: [f32; 3] = [
+                r.random_range(-1.0..1.0),
+                r.random_range(-1.0..1.0),
+                r.random_range(-1.0..1.0),
+            ];
             let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if (0.1..=1.0).contains(&l) {
                 let j = |r: &mut rand::rngs::StdRng| jitter * r.random_range(-1.0f32..1.0);
-                break [0.5 * v[0] / l + j(&mut r), 0.5 * v[1] / l + j(&mut r), 0.5 * v[2] / l + j(&mut r)];
+                break [
+                    0.5 * v[0] / l + j(&mut r),
+                    0.5 * v[1] / l + j(&mut r),
+                    0.5 * v[2] / l + j(&mut r),
+                ];
             }
         })
         .collect()
@@ -45,10 +53,13 @@ fn bench_chamfer(c: &mut Criterion) {
     g.bench_function("16384v16384", |b| {
         b.iter(|| chamfer::chamfer(black_box(&pred), black_box(&gt), 0.01).expect("valid input"));
     });
-    let pairs_owned: Vec<(Vec<Point3>, Vec<Point3>)> =
-        (0..32).map(|i| (sphere(16384, 100 + i, 0.002), sphere(16384, 200 + i, 0.0))).collect();
-    let pairs: Vec<(&[Point3], &[Point3])> =
-        pairs_owned.iter().map(|(a, b)| (a.as_slice(), b.as_slice())).collect();
+    let pairs_owned: Vec<(Vec<Point3>, Vec<Point3>)> = (0..32)
+        .map(|i| (sphere(16384, 100 + i, 0.002), sphere(16384, 200 + i, 0.0)))
+        .collect();
+    let pairs: Vec<(&[Point3], &[Point3])> = pairs_owned
+        .iter()
+        .map(|(a, b)| (a.as_slice(), b.as_slice()))
+        .collect();
     g.sample_size(10);
     g.bench_function("batch32_16384v16384", |b| {
         b.iter(|| chamfer::metrics_batch(black_box(&pairs), 0.01).expect("valid input"));

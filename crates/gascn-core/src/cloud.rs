@@ -23,7 +23,11 @@ impl PointCloud {
     /// A cloud of bare points.
     #[must_use]
     pub fn from_points(points: Vec<Point3>) -> Self {
-        PointCloud { points, normals: None, colors: None }
+        PointCloud {
+            points,
+            normals: None,
+            colors: None,
+        }
     }
 
     /// A cloud with optional attributes; fails when an attribute's length differs from the
@@ -36,15 +40,25 @@ impl PointCloud {
         let n = points.len();
         if let Some(nr) = &normals {
             if nr.len() != n {
-                return Err(Error::invalid("normals", format!("{} normals for {n} points", nr.len())));
+                return Err(Error::invalid(
+                    "normals",
+                    format!("{} normals for {n} points", nr.len()),
+                ));
             }
         }
         if let Some(c) = &colors {
             if c.len() != n {
-                return Err(Error::invalid("colors", format!("{} colours for {n} points", c.len())));
+                return Err(Error::invalid(
+                    "colors",
+                    format!("{} colours for {n} points", c.len()),
+                ));
             }
         }
-        Ok(PointCloud { points, normals, colors })
+        Ok(PointCloud {
+            points,
+            normals,
+            colors,
+        })
     }
 
     /// Number of points.
@@ -82,7 +96,9 @@ pub fn bounds(points: &[Point3]) -> Option<(Point3, Point3)> {
 /// Checks that `points` is non-empty and finite; `what` names the input in the error.
 pub fn validate(points: &[Point3], what: &str) -> Result<()> {
     if points.is_empty() {
-        return Err(Error::EmptyCloud { what: what.to_owned() });
+        return Err(Error::EmptyCloud {
+            what: what.to_owned(),
+        });
     }
     validate_finite(points, what)
 }
@@ -90,7 +106,11 @@ pub fn validate(points: &[Point3], what: &str) -> Result<()> {
 /// Checks that every coordinate of `points` is finite.
 pub fn validate_finite(points: &[Point3], what: &str) -> Result<()> {
     match points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        Some(index) => Err(Error::NonFinite { what: what.to_owned(), index, value: points[index] }),
+        Some(index) => Err(Error::NonFinite {
+            what: what.to_owned(),
+            index,
+            value: points[index],
+        }),
         None => Ok(()),
     }
 }

@@ -17,7 +17,12 @@ pub fn parse_device(s: &str) -> crate::Result<tch::Device> {
             .strip_prefix("cuda:")
             .and_then(|n| n.parse::<usize>().ok())
             .map(tch::Device::Cuda)
-            .ok_or_else(|| crate::Error::invalid("device", format!("{s:?}: expected auto, cpu, cuda or cuda:N"))),
+            .ok_or_else(|| {
+                crate::Error::invalid(
+                    "device",
+                    format!("{s:?}: expected auto, cpu, cuda or cuda:N"),
+                )
+            }),
     }
 }
 

@@ -34,8 +34,8 @@ pub enum Error {
         problem: String,
     },
 
-    /// A valid file uses a feature gascn does not read or write (e.g. a PCD `viewpoint` other
-    /// than identity, an NPY dtype other than float32/float64, an unknown extension).
+    /// A valid file uses a feature gascn does not read or write (e.g. an NPY dtype other than
+    /// float32/float64, a PCD field type wider than 8 bytes, an unknown extension).
     #[error("{}: unsupported: {what}", path.display())]
     Unsupported {
         /// The file concerned.
@@ -91,16 +91,30 @@ pub enum Error {
 impl Error {
     /// Builds an [`Error::InvalidArgument`].
     pub fn invalid(name: &'static str, problem: impl Into<String>) -> Self {
-        Error::InvalidArgument { name, problem: problem.into() }
+        Error::InvalidArgument {
+            name,
+            problem: problem.into(),
+        }
     }
 
     /// Builds an [`Error::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Error::Io { path: path.into(), source }
+        Error::Io {
+            path: path.into(),
+            source,
+        }
     }
 
     /// Builds an [`Error::Format`] for `path`.
-    pub fn format(path: impl Into<PathBuf>, format: &'static str, problem: impl Into<String>) -> Self {
-        Error::Format { path: path.into(), format, problem: problem.into() }
+    pub fn format(
+        path: impl Into<PathBuf>,
+        format: &'static str,
+        problem: impl Into<String>,
+    ) -> Self {
+        Error::Format {
+            path: path.into(),
+            format,
+            problem: problem.into(),
+        }
     }
 }

@@ -61,9 +61,14 @@ impl Metrics {
     pub fn from_distances(d_ab: &[f64], d_ba: &[f64], tau: f64) -> Self {
         let mean = |d: &[f64]| d.iter().sum::<f64>() / d.len() as f64;
         let mean_sq = |d: &[f64]| d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64;
-        let frac_within = |d: &[f64]| d.iter().filter(|&&x| x < tau).count() as f64 / d.len() as f64;
+        let frac_within =
+            |d: &[f64]| d.iter().filter(|&&x| x < tau).count() as f64 / d.len() as f64;
         let (precision, recall) = (frac_within(d_ab), frac_within(d_ba));
-        let f_score = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+        let f_score = if precision + recall > 0.0 {
+            2.0 * precision * recall / (precision + recall)
+        } else {
+            0.0
+        };
         Metrics {
             cd_l1: 0.5 * (mean(d_ab) + mean(d_ba)),
             cd_l2: mean_sq(d_ab) + mean_sq(d_ba),
@@ -93,7 +98,10 @@ fn check_tau(tau: f64) -> Result<()> {
     if tau.is_finite() && tau > 0.0 {
         Ok(())
     } else {
-        Err(crate::Error::invalid("tau", format!("{tau}: must be a positive finite distance")))
+        Err(crate::Error::invalid(
+            "tau",
+            format!("{tau}: must be a positive finite distance"),
+        ))
     }
 }
 
@@ -124,10 +132,16 @@ pub fn chamfer(pred: &[Point3], gt: &[Point3], tau: f64) -> Result<ChamferReport
 }
 
 fn chamfer_unchecked(pred: &[Point3], gt: &[Point3], tau: f64) -> ChamferReport {
-    let (pred_to_gt, gt_to_pred) =
-        rayon::join(|| nearest_unchecked(pred, gt), || nearest_unchecked(gt, pred));
+    let (pred_to_gt, gt_to_pred) = rayon::join(
+        || nearest_unchecked(pred, gt),
+        || nearest_unchecked(gt, pred),
+    );
     let metrics = Metrics::from_distances(&pred_to_gt.distances, &gt_to_pred.distances, tau);
-    ChamferReport { metrics, pred_to_gt, gt_to_pred }
+    ChamferReport {
+        metrics,
+        pred_to_gt,
+        gt_to_pred,
+    }
 }
 
 /// The scalar metrics only (same numbers as [`chamfer`]).
@@ -148,7 +162,10 @@ pub fn metrics_batch(pairs: &[(&[Point3], &[Point3])], tau: f64) -> Result<Vec<M
         validate(p, &format!("prediction {i} of the batch"))?;
         validate(g, &format!("ground truth {i} of the batch"))?;
     }
-    Ok(pairs.par_iter().map(|(p, g)| chamfer_unchecked(p, g, tau).metrics).collect())
+    Ok(pairs
+        .par_iter()
+        .map(|(p, g)| chamfer_unchecked(p, g, tau).metrics)
+        .collect())
 }
 
 /// Brute-force O(N·M) reference of [`chamfer`], for tests.
@@ -157,7 +174,11 @@ pub fn chamfer_brute_force(pred: &[Point3], gt: &[Point3], tau: f64) -> ChamferR
     let pred_to_gt = crate::knn::brute::nearest(pred, gt);
     let gt_to_pred = crate::knn::brute::nearest(gt, pred);
     let metrics = Metrics::from_distances(&pred_to_gt.distances, &gt_to_pred.distances, tau);
-    ChamferReport { metrics, pred_to_gt, gt_to_pred }
+    ChamferReport {
+        metrics,
+        pred_to_gt,
+        gt_to_pred,
+    }
 }
 
 #[cfg(test)]

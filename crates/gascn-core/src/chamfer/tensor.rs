@@ -31,7 +31,7 @@ fn matched_distance(q: &Tensor, t: &Tensor) -> Result<Tensor> {
     let (idx, _) = nearest(q, t)?; // [B, N]
     let gather_idx = idx.f_unsqueeze(-1)?.f_expand([-1, -1, 3], false)?;
     let matched = t.f_gather(1, &gather_idx, false)?; // [B, N, 3]
-    // The norm's backward is defined as 0 at a zero difference (exact matches), not NaN.
+                                                      // The norm's backward is defined as 0 at a zero difference (exact matches), not NaN.
     Ok((q - matched).f_norm_scalaropt_dim(2.0, [-1i64].as_slice(), false)?)
 }
 

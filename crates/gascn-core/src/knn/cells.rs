@@ -58,9 +58,21 @@ impl Grid {
 
     fn build(points: &[Point3], h: f32, lo: Point3, hi: Point3) -> Grid {
         let dims = [0, 1, 2].map(|d| (((hi[d] - lo[d]) / h) as usize + 1).max(1));
-        let mut g = Grid { origin: lo, h, dims, start: Vec::new(), xs: Vec::new(), ys: Vec::new(), zs: Vec::new(), ids: Vec::new() };
+        let mut g = Grid {
+            origin: lo,
+            h,
+            dims,
+            start: Vec::new(),
+            xs: Vec::new(),
+            ys: Vec::new(),
+            zs: Vec::new(),
+            ids: Vec::new(),
+        };
         let ncell = dims[0] * dims[1] * dims[2];
-        let cell: Vec<u32> = points.iter().map(|p| g.linear(g.cell_of(p)) as u32).collect();
+        let cell: Vec<u32> = points
+            .iter()
+            .map(|p| g.linear(g.cell_of(p)) as u32)
+            .collect();
         let mut start = vec![0u32; ncell + 1];
         for &c in &cell {
             start[c as usize + 1] += 1;
@@ -69,7 +81,8 @@ impl Grid {
             start[c + 1] += start[c];
         }
         let n = points.len();
-        let (mut xs, mut ys, mut zs, mut ids) = (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0u32; n]);
+        let (mut xs, mut ys, mut zs, mut ids) =
+            (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0u32; n]);
         let mut fill = start.clone();
         for (i, (&c, p)) in cell.iter().zip(points).enumerate() {
             let at = fill[c as usize] as usize;
@@ -156,39 +169,48 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
     let tree: OnceLock<KdIndex> = OnceLock::new();
     let mut idx = vec![0u32; n * k];
     let mut d2 = vec![0f32; n * k];
-    let rows = Rows { idx: idx.as_mut_ptr(), d2: d2.as_mut_ptr() };
-    let cells: Vec<u32> = (0..grid.start.len() - 1).filter(|&c| grid.start[c + 1] > grid.start[c]).map(|c| c as u32).collect();
+    let rows = Rows {
+        idx: idx.as_mut_ptr(),
+        d2: d2.as_mut_ptr(),
+    };
+    let cells: Vec<u32> = (0..grid.start.len() - 1)
+        .filter(|&c| grid.start[c + 1] > grid.start[c])
+        .map(|c| c as u32)
+        .collect();
     let [nx, ny, _] = grid.dims;
-    cells.par_chunks(((cells.len() * 256) / n.max(1)).max(1)).for_each(|chunk| {
-        let mut cand = Candidates::default();
-        let mut keys: Vec<u64> = Vec::new();
-        let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
-        for &c in chunk {
-            let c = c as usize;
-            let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
-            let block = Block::around(&grid, cc, 1);
-            cand.gather(&grid, &block);
-            for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
-                let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
-                let row = grid.ids[pos] as usize;
-                let margin = face_distance(&grid, &q, &block);
-                // Only candidates strictly inside the block's inscribed ball can be part of an
-                // accepted answer; fewer than `want` of them means the block does not decide.
-                cand.score_within(&q, margin * margin, &mut keys);
-                list.clear();
-                if keys.len() >= want {
-                    keys.select_nth_unstable(want - 1);
-                    keys[..want].sort_unstable();
-                    list.extend(keys[..want].iter().map(|&key| unpack(key)));
-                } else {
-                    tree.get_or_init(|| KdIndex::build_unchecked(points)).canonical_top(&q, want, &mut list);
+    cells
+        .par_chunks(((cells.len() * 256) / n.max(1)).max(1))
+        .for_each(|chunk| {
+            let mut cand = Candidates::default();
+            let mut keys: Vec<u64> = Vec::new();
+            let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
+            for &c in chunk {
+                let c = c as usize;
+                let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
+                let block = Block::around(&grid, cc, 1);
+                cand.gather(&grid, &block);
+                for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
+                    let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
+                    let row = grid.ids[pos] as usize;
+                    let margin = face_distance(&grid, &q, &block);
+                    // Only candidates strictly inside the block's inscribed ball can be part of an
+                    // accepted answer; fewer than `want` of them means the block does not decide.
+                    cand.score_within(&q, margin * margin, &mut keys);
+                    list.clear();
+                    if keys.len() >= want {
+                        keys.select_nth_unstable(want - 1);
+                        keys[..want].sort_unstable();
+                        list.extend(keys[..want].iter().map(|&key| unpack(key)));
+                    } else {
+                        tree.get_or_init(|| KdIndex::build_unchecked(points))
+                            .canonical_top(&q, want, &mut list);
+                    }
+                    // SAFETY: `row` < n and each row index occurs once in `grid.ids`.
+                    let (ir, dr) = unsafe { rows.row(row, k) };
+                    finish_self_row(row as u32, &list, include_self, ir, dr);
                 }
-                // SAFETY: `row` < n and each row index occurs once in `grid.ids`.
-                let (ir, dr) = unsafe { rows.row(row, k) };
-                finish_self_row(row as u32, &list, include_self, ir, dr);
             }
-        }
-    });
+        });
     Neighbours::from_parts(k, idx, d2)
 }
 
@@ -223,34 +245,46 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
         order[fill[c as usize] as usize] = i as u32;
         fill[c as usize] += 1;
     }
-    let cells: Vec<u32> = (0..ncell).filter(|&c| qstart[c + 1] > qstart[c]).map(|c| c as u32).collect();
+    let cells: Vec<u32> = (0..ncell)
+        .filter(|&c| qstart[c + 1] > qstart[c])
+        .map(|c| c as u32)
+        .collect();
     let tree: OnceLock<KdIndex> = OnceLock::new();
-    let mut out = Nearest { indices: vec![0; n], distances: vec![0.0; n] };
-    let slots = Slots { idx: out.indices.as_mut_ptr(), dist: out.distances.as_mut_ptr() };
+    let mut out = Nearest {
+        indices: vec![0; n],
+        distances: vec![0.0; n],
+    };
+    let slots = Slots {
+        idx: out.indices.as_mut_ptr(),
+        dist: out.distances.as_mut_ptr(),
+    };
     let [sx, sy, _] = sdims;
-    cells.par_chunks(((cells.len() * 512) / n.max(1)).max(1)).for_each(|chunk| {
-        let mut cand = Candidates::default();
-        for &c in chunk {
-            let c = c as usize;
-            let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
-            let block = Block::around(&grid, first, SUPER);
-            cand.gather(&grid, &block);
-            for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
-                let q = &query[i as usize];
-                let margin = face_distance(&grid, q, &block);
-                let j = match cand.nearest_within(q, margin * margin) {
-                    Some((_, j)) => j,
-                    None => {
-                        let mut list = Vec::with_capacity(2);
-                        tree.get_or_init(|| KdIndex::build_unchecked(target)).canonical_top(q, 1, &mut list);
-                        list[0].1
-                    }
-                };
-                // SAFETY: each query index occurs exactly once in `order`.
-                unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+    cells
+        .par_chunks(((cells.len() * 512) / n.max(1)).max(1))
+        .for_each(|chunk| {
+            let mut cand = Candidates::default();
+            for &c in chunk {
+                let c = c as usize;
+                let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
+                let block = Block::around(&grid, first, SUPER);
+                cand.gather(&grid, &block);
+                for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
+                    let q = &query[i as usize];
+                    let margin = face_distance(&grid, q, &block);
+                    let j = match cand.nearest_within(q, margin * margin) {
+                        Some((_, j)) => j,
+                        None => {
+                            let mut list = Vec::with_capacity(2);
+                            tree.get_or_init(|| KdIndex::build_unchecked(target))
+                                .canonical_top(q, 1, &mut list);
+                            list[0].1
+                        }
+                    };
+                    // SAFETY: each query index occurs exactly once in `order`.
+                    unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+                }
             }
-        }
-    });
+        });
     out
 }
 
@@ -352,7 +386,10 @@ impl Candidates {
         }
         let lanes = |v: &[f32], out: &mut Vec<f32x8>| {
             out.clear();
-            out.extend(v.chunks_exact(8).map(|c| f32x8::from(<[f32; 8]>::try_from(c).expect("chunk of 8"))));
+            out.extend(
+                v.chunks_exact(8)
+                    .map(|c| f32x8::from(<[f32; 8]>::try_from(c).expect("chunk of 8"))),
+            );
         };
         lanes(&self.xs, &mut self.x8);
         lanes(&self.ys, &mut self.y8);
@@ -371,7 +408,11 @@ impl Candidates {
         for c in 0..self.x8.len() {
             best = best.min(dist(c));
         }
-        let dmin = best.as_array().iter().copied().fold(f32::INFINITY, f32::min);
+        let dmin = best
+            .as_array()
+            .iter()
+            .copied()
+            .fold(f32::INFINITY, f32::min);
         if dmin >= limit {
             return None;
         }

@@ -24,7 +24,9 @@ pub struct KdIndex {
 
 impl std::fmt::Debug for KdIndex {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("KdIndex").field("points", &self.points.len()).finish()
+        f.debug_struct("KdIndex")
+            .field("points", &self.points.len())
+            .finish()
     }
 }
 
@@ -43,7 +45,10 @@ impl KdIndex {
         // kiddo only fails on an empty slice or more than u32::MAX points; both are excluded
         // by validation and by the u32 indices of the whole crate.
         let tree = Tree::new_from_slice(points).expect("validated non-empty point slice");
-        KdIndex { tree, points: points.to_vec() }
+        KdIndex {
+            tree,
+            points: points.to_vec(),
+        }
     }
 
     /// Number of indexed points.
@@ -76,7 +81,10 @@ impl KdIndex {
     }
 
     pub(crate) fn nearest_unchecked(&self, query: &[Point3]) -> Nearest {
-        let mut out = Nearest { indices: vec![0; query.len()], distances: vec![0.0; query.len()] };
+        let mut out = Nearest {
+            indices: vec![0; query.len()],
+            distances: vec![0.0; query.len()],
+        };
         out.indices
             .par_chunks_mut(ROWS_PER_TASK * 4)
             .zip(out.distances.par_chunks_mut(ROWS_PER_TASK * 4))
@@ -152,7 +160,12 @@ impl KdIndex {
         let by_dist_then_index =
             |a: &(f32, u32), b: &(f32, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
         if m >= n {
-            out.extend(self.points.iter().enumerate().map(|(j, p)| (sq_dist(q, p), j as u32)));
+            out.extend(
+                self.points
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| (sq_dist(q, p), j as u32)),
+            );
             out.sort_unstable_by(by_dist_then_index);
             return;
         }
@@ -177,7 +190,13 @@ impl KdIndex {
 /// Writes one row of a self-kNN graph from the canonical candidate list of point `me` (its
 /// `k` nearest points when `include_self`, else its `k + 1` nearest, sorted by distance then
 /// index): the point itself first when `include_self`, then the nearest other points.
-pub(crate) fn finish_self_row(me: u32, list: &[(f32, u32)], include_self: bool, idx: &mut [u32], d2: &mut [f32]) {
+pub(crate) fn finish_self_row(
+    me: u32,
+    list: &[(f32, u32)],
+    include_self: bool,
+    idx: &mut [u32],
+    d2: &mut [f32],
+) {
     let k = idx.len();
     let mut c = 0;
     if include_self {

@@ -52,7 +52,11 @@ pub struct Neighbours {
 impl Neighbours {
     pub(crate) fn from_parts(k: usize, indices: Vec<u32>, sq_dists: Vec<f32>) -> Self {
         debug_assert_eq!(indices.len(), sq_dists.len());
-        Neighbours { k, indices, sq_dists }
+        Neighbours {
+            k,
+            indices,
+            sq_dists,
+        }
     }
 
     /// Neighbours per point.
@@ -120,7 +124,9 @@ pub(crate) fn check_k(k: usize, n: usize, include_self: bool, what: &str) -> Res
         let why = if include_self {
             format!("k = {k} but {what} has only {n} points")
         } else {
-            format!("k = {k} other points requested but {what} has only {n} points (itself excluded)")
+            format!(
+                "k = {k} other points requested but {what} has only {n} points (itself excluded)"
+            )
         };
         return Err(Error::invalid("k", why));
     }
@@ -160,7 +166,10 @@ pub fn knn_batch(clouds: &[&[Point3]], k: usize, opts: &KnnOptions) -> Result<Ve
         validate(c, &what)?;
         check_k(k, c.len(), opts.include_self, &what)?;
     }
-    Ok(clouds.par_iter().map(|c| cells::self_knn(c, k, opts.include_self)).collect())
+    Ok(clouds
+        .par_iter()
+        .map(|c| cells::self_knn(c, k, opts.include_self))
+        .collect())
 }
 
 /// For each point of `query`, its nearest point in `target` (ties: the smallest index).

@@ -17,7 +17,10 @@ pub const CHUNK_ELEMENTS: i64 = 1 << 25;
 /// Checks `t` is `[B, N, 3]` floating point and returns `(B, N)`.
 pub(crate) fn check_bn3(t: &Tensor, name: &'static str) -> Result<(i64, i64)> {
     let size = t.size();
-    let float = matches!(t.kind(), Kind::Float | Kind::Double | Kind::Half | Kind::BFloat16);
+    let float = matches!(
+        t.kind(),
+        Kind::Float | Kind::Double | Kind::Half | Kind::BFloat16
+    );
     if size.len() != 3 || size[2] != 3 || !float {
         return Err(Error::Shape {
             name,
@@ -26,7 +29,9 @@ pub(crate) fn check_bn3(t: &Tensor, name: &'static str) -> Result<(i64, i64)> {
         });
     }
     if size[0] == 0 || size[1] == 0 {
-        return Err(Error::EmptyCloud { what: format!("tensor `{name}` {size:?}") });
+        return Err(Error::EmptyCloud {
+            what: format!("tensor `{name}` {size:?}"),
+        });
     }
     Ok((size[0], size[1]))
 }

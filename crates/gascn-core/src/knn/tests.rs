@@ -4,7 +4,15 @@ use rand::{Rng, SeedableRng};
 
 fn random_cloud(n: usize, seed: u64, scale: f32) -> Vec<Point3> {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);
-    (0..n).map(|_| [r.random::<f32>() * scale, r.random::<f32>() * scale, r.random::<f32>() * scale]).collect()
+    (0..n)
+        .map(|_| {
+            [
+                r.random::<f32>() * scale,
+                r.random::<f32>() * scale,
+                r.random::<f32>() * scale,
+            ]
+        })
+        .collect()
 }
 
 fn assert_same(fast: &Neighbours, slow: &Neighbours) {
@@ -18,13 +26,23 @@ fn assert_same(fast: &Neighbours, slow: &Neighbours) {
 fn check_all(points: &[Point3], k: usize) {
     for include_self in [true, false] {
         let opts = KnnOptions { include_self };
-        let max = if include_self { points.len() } else { points.len() - 1 };
+        let max = if include_self {
+            points.len()
+        } else {
+            points.len() - 1
+        };
         if k > max {
             continue;
         }
-        assert_same(&knn(points, k, &opts).unwrap(), &brute::knn(points, k, &opts));
+        assert_same(
+            &knn(points, k, &opts).unwrap(),
+            &brute::knn(points, k, &opts),
+        );
     }
-    assert_same(&knn_cross(&points[..points.len() / 2 + 1], points, k).unwrap(), &brute::knn_cross(&points[..points.len() / 2 + 1], points, k));
+    assert_same(
+        &knn_cross(&points[..points.len() / 2 + 1], points, k).unwrap(),
+        &brute::knn_cross(&points[..points.len() / 2 + 1], points, k),
+    );
     let nn = nearest(points, &points[..points.len() / 3 + 1]).unwrap();
     let reference = brute::nearest(points, &points[..points.len() / 3 + 1]);
     assert_eq!(nn, reference);
@@ -32,7 +50,14 @@ fn check_all(points: &[Point3], k: usize) {
 
 #[test]
 fn matches_brute_force_on_random_clouds() {
-    for (n, k, seed) in [(1, 1, 0), (2, 1, 1), (50, 5, 2), (500, 20, 3), (2048, 20, 4), (3000, 7, 5)] {
+    for (n, k, seed) in [
+        (1, 1, 0),
+        (2, 1, 1),
+        (50, 5, 2),
+        (500, 20, 3),
+        (2048, 20, 4),
+        (3000, 7, 5),
+    ] {
         check_all(&random_cloud(n, seed, 1.0), k);
     }
 }
@@ -49,10 +74,15 @@ fn matches_brute_force_on_degenerate_clouds() {
     let line: Vec<Point3> = (0..300).map(|i| [i as f32 * 0.5, 0.0, 0.0]).collect();
     check_all(&line, 9);
     // a regular 3D lattice: massive ties at every radius
-    let lattice: Vec<Point3> = (0..512).map(|i| [(i % 8) as f32, ((i / 8) % 8) as f32, (i / 64) as f32]).collect();
+    let lattice: Vec<Point3> = (0..512)
+        .map(|i| [(i % 8) as f32, ((i / 8) % 8) as f32, (i / 64) as f32])
+        .collect();
     check_all(&lattice, 20);
     // huge coordinates (1e6) with millimetre structure
-    let far: Vec<Point3> = random_cloud(500, 9, 1.0).iter().map(|p| [1e6 + p[0] * 1e3, -1e6 + p[1] * 1e3, 1e6 + p[2]]).collect();
+    let far: Vec<Point3> = random_cloud(500, 9, 1.0)
+        .iter()
+        .map(|p| [1e6 + p[0] * 1e3, -1e6 + p[1] * 1e3, 1e6 + p[2]])
+        .collect();
     check_all(&far, 20);
     // one point
     check_all(&[[1.0, 2.0, 3.0]], 1);
@@ -67,7 +97,14 @@ fn self_column_comes_first() {
         assert_eq!(nb.row(i).1[0], 0.0);
         assert!(nb.row(i).1.windows(2).all(|w| w[0] <= w[1]));
     }
-    let without = knn(&pts, 20, &KnnOptions { include_self: false }).unwrap();
+    let without = knn(
+        &pts,
+        20,
+        &KnnOptions {
+            include_self: false,
+        },
+    )
+    .unwrap();
     assert!((0..pts.len()).all(|i| !without.row(i).0.contains(&(i as u32))));
 }
 
@@ -84,18 +121,42 @@ fn batch_equals_single() {
 fn errors_not_panics() {
     let pts = random_cloud(10, 1, 1.0);
     let opts = KnnOptions::default();
-    assert!(matches!(knn(&pts, 0, &opts), Err(Error::InvalidArgument { name: "k", .. })));
-    assert!(matches!(knn(&pts, 11, &opts), Err(Error::InvalidArgument { name: "k", .. })));
+    assert!(matches!(
+        knn(&pts, 0, &opts),
+        Err(Error::InvalidArgument { name: "k", .. })
+    ));
+    assert!(matches!(
+        knn(&pts, 11, &opts),
+        Err(Error::InvalidArgument { name: "k", .. })
+    ));
     assert!(knn(&pts, 10, &opts).is_ok());
-    assert!(matches!(knn(&pts, 10, &KnnOptions { include_self: false }), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(
+        knn(
+            &pts,
+            10,
+            &KnnOptions {
+                include_self: false
+            }
+        ),
+        Err(Error::InvalidArgument { .. })
+    ));
     assert!(matches!(knn(&[], 1, &opts), Err(Error::EmptyCloud { .. })));
     let mut bad = pts.clone();
     bad[4][1] = f32::NAN;
-    assert!(matches!(knn(&bad, 3, &opts), Err(Error::NonFinite { index: 4, .. })));
+    assert!(matches!(
+        knn(&bad, 3, &opts),
+        Err(Error::NonFinite { index: 4, .. })
+    ));
     bad[4][1] = f32::INFINITY;
-    assert!(matches!(nearest(&pts, &bad), Err(Error::NonFinite { index: 4, .. })));
+    assert!(matches!(
+        nearest(&pts, &bad),
+        Err(Error::NonFinite { index: 4, .. })
+    ));
     assert!(matches!(nearest(&[], &pts), Err(Error::EmptyCloud { .. })));
-    assert!(matches!(knn_cross(&pts, &pts[..3], 4), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(
+        knn_cross(&pts, &pts[..3], 4),
+        Err(Error::InvalidArgument { .. })
+    ));
     let msg = knn_batch(&[&pts, &bad], 2, &opts).unwrap_err().to_string();
     assert!(msg.contains("cloud 1 of the batch"), "{msg}");
 }
@@ -105,8 +166,14 @@ fn index_is_reusable() {
     let target = random_cloud(1000, 3, 1.0);
     let query = random_cloud(100, 4, 1.0);
     let index = KdIndex::build(&target).unwrap();
-    assert_eq!(index.nearest(&query).unwrap().distances, brute::nearest(&query, &target).distances);
-    assert_same(&index.knn(&query, 4).unwrap(), &brute::knn_cross(&query, &target, 4));
+    assert_eq!(
+        index.nearest(&query).unwrap().distances,
+        brute::nearest(&query, &target).distances
+    );
+    assert_same(
+        &index.knn(&query, 4).unwrap(),
+        &brute::knn_cross(&query, &target, 4),
+    );
 }
 
 fn to_tensor(batch: &[Vec<Point3>]) -> tch::Tensor {
@@ -144,8 +211,18 @@ fn tensor_path_matches_kd_tree() {
             assert!((f64::from(*x).sqrt() - y).abs() < 1e-6, "{x} vs {y}");
         }
     }
-    assert!(matches!(tensor::knn(&tch::Tensor::zeros([2, 5, 2], (tch::Kind::Float, tch::Device::Cpu)), 2, true), Err(Error::Shape { .. })));
-    assert!(matches!(tensor::knn(&t, 601, true), Err(Error::InvalidArgument { .. })));
+    assert!(matches!(
+        tensor::knn(
+            &tch::Tensor::zeros([2, 5, 2], (tch::Kind::Float, tch::Device::Cpu)),
+            2,
+            true
+        ),
+        Err(Error::Shape { .. })
+    ));
+    assert!(matches!(
+        tensor::knn(&t, 601, true),
+        Err(Error::InvalidArgument { .. })
+    ));
 }
 
 proptest! {
@@ -174,14 +251,21 @@ fn cell_grid_path_equals_kd_tree_path_on_surfaces_and_outliers() {
     let mut r = rand::rngs::StdRng::seed_from_u64(77);
     let sphere: Vec<Point3> = (0..16384)
         .map(|_| loop {
-            let v: [f32; 3] = [r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), r.random_range(-1.0..1.0)];
+            let v: [f32; 3] = [
+                r.random_range(-1.0..1.0),
+                r.random_range(-1.0..1.0),
+                r.random_range(-1.0..1.0),
+            ];
             let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
             if l > 0.1 && l <= 1.0 {
                 break [v[0] / l * 0.5, v[1] / l * 0.5, v[2] / l * 0.5];
             }
         })
         .collect();
-    let slab: Vec<Point3> = random_cloud(5000, 78, 1.0).iter().map(|p| [p[0], p[1], p[2] * 1e-3]).collect();
+    let slab: Vec<Point3> = random_cloud(5000, 78, 1.0)
+        .iter()
+        .map(|p| [p[0], p[1], p[2] * 1e-3])
+        .collect();
     let mut outlier = random_cloud(3000, 79, 1.0);
     outlier.push([500.0, -300.0, 1e4]);
     for (cloud, k) in [(&sphere, 20), (&sphere, 5), (&slab, 16), (&outlier, 20)] {
@@ -199,11 +283,21 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
     // target with duplicates (ties resolved to the smallest index on both paths).
     let target = random_cloud(3000, 90, 1.0);
     let mut query = random_cloud(800, 91, 1.0);
-    query.extend(random_cloud(50, 92, 1.0).iter().map(|p| [p[0] * 40.0 - 20.0, p[1] - 5.0, p[2] + 3.0]));
+    query.extend(
+        random_cloud(50, 92, 1.0)
+            .iter()
+            .map(|p| [p[0] * 40.0 - 20.0, p[1] - 5.0, p[2] + 3.0]),
+    );
     query.extend_from_slice(&target[..100]);
-    assert_eq!(nearest(&query, &target).unwrap(), brute::nearest(&query, &target));
+    assert_eq!(
+        nearest(&query, &target).unwrap(),
+        brute::nearest(&query, &target)
+    );
     let dup: Vec<Point3> = (0..600).map(|i| target[i % 150]).collect();
     assert_eq!(nearest(&query, &dup).unwrap(), brute::nearest(&query, &dup));
     let flat: Vec<Point3> = target.iter().map(|p| [p[0], p[1], 0.0]).collect();
-    assert_eq!(nearest(&query, &flat).unwrap(), brute::nearest(&query, &flat));
+    assert_eq!(
+        nearest(&query, &flat).unwrap(),
+        brute::nearest(&query, &flat)
+    );
 }

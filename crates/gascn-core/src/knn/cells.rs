@@ -178,39 +178,38 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
         .map(|c| c as u32)
         .collect();
     let [nx, ny, _] = grid.dims;
-    cells
-        .par_chunks(((cells.len() * 256) / n.max(1)).max(1))
-        .for_each(|chunk| {
-            let mut cand = Candidates::default();
-            let mut keys: Vec<u64> = Vec::new();
-            let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
-            for &c in chunk {
-                let c = c as usize;
-                let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
-                let block = Block::around(&grid, cc, 1);
-                cand.gather(&grid, &block);
-                for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
-                    let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
-                    let row = grid.ids[pos] as usize;
-                    let margin = face_distance(&grid, &q, &block);
-                    // Only candidates strictly inside the block's inscribed ball can be part of an
-                    // accepted answer; fewer than `want` of them means the block does not decide.
-                    cand.score_within(&q, margin * margin, &mut keys);
-                    list.clear();
-                    if keys.len() >= want {
-                        keys.select_nth_unstable(want - 1);
-                        keys[..want].sort_unstable();
-                        list.extend(keys[..want].iter().map(|&key| unpack(key)));
-                    } else {
-                        tree.get_or_init(|| KdIndex::build_unchecked(points))
-                            .canonical_top(&q, want, &mut list);
-                    }
-                    // SAFETY: `row` < n and each row index occurs once in `grid.ids`.
-                    let (ir, dr) = unsafe { rows.row(row, k) };
-                    finish_self_row(row as u32, &list, include_self, ir, dr);
+    let work = |chunk: &[u32]| {
+        let mut cand = Candidates::default();
+        let mut keys: Vec<u64> = Vec::new();
+        let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
+        for &c in chunk {
+            let c = c as usize;
+            let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
+            let block = Block::around(&grid, cc, 1);
+            cand.gather(&grid, &block);
+            for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
+                let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
+                let row = grid.ids[pos] as usize;
+                let margin = face_distance(&grid, &q, &block);
+                // Only candidates strictly inside the block's inscribed ball can be part of an
+                // accepted answer; fewer than `want` of them means the block does not decide.
+                cand.score_within(&q, margin * margin, &mut keys);
+                list.clear();
+                if keys.len() >= want {
+                    keys.select_nth_unstable(want - 1);
+                    keys[..want].sort_unstable();
+                    list.extend(keys[..want].iter().map(|&key| unpack(key)));
+                } else {
+                    tree.get_or_init(|| KdIndex::build_unchecked(points))
+                        .canonical_top(&q, want, &mut list);
                 }
+                // SAFETY: `row` < n and each row index occurs once in `grid.ids`.
+                let (ir, dr) = unsafe { rows.row(row, k) };
+                finish_self_row(row as u32, &list, include_self, ir, dr);
             }
-        });
+        }
+    };
+    run_chunks(&cells, n, 256, work);
     Neighbours::from_parts(k, idx, d2)
 }
 
@@ -259,33 +258,47 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
         dist: out.distances.as_mut_ptr(),
     };
     let [sx, sy, _] = sdims;
-    cells
-        .par_chunks(((cells.len() * 512) / n.max(1)).max(1))
-        .for_each(|chunk| {
-            let mut cand = Candidates::default();
-            for &c in chunk {
-                let c = c as usize;
-                let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
-                let block = Block::around(&grid, first, SUPER);
-                cand.gather(&grid, &block);
-                for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
-                    let q = &query[i as usize];
-                    let margin = face_distance(&grid, q, &block);
-                    let j = match cand.nearest_within(q, margin * margin) {
-                        Some((_, j)) => j,
-                        None => {
-                            let mut list = Vec::with_capacity(2);
-                            tree.get_or_init(|| KdIndex::build_unchecked(target))
-                                .canonical_top(q, 1, &mut list);
-                            list[0].1
-                        }
-                    };
-                    // SAFETY: each query index occurs exactly once in `order`.
-                    unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
-                }
+    let work = |chunk: &[u32]| {
+        let mut cand = Candidates::default();
+        for &c in chunk {
+            let c = c as usize;
+            let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
+            let block = Block::around(&grid, first, SUPER);
+            cand.gather(&grid, &block);
+            for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
+                let q = &query[i as usize];
+                let margin = face_distance(&grid, q, &block);
+                let j = match cand.nearest_within(q, margin * margin) {
+                    Some((_, j)) => j,
+                    None => {
+                        let mut list = Vec::with_capacity(2);
+                        tree.get_or_init(|| KdIndex::build_unchecked(target))
+                            .canonical_top(q, 1, &mut list);
+                        list[0].1
+                    }
+                };
+                // SAFETY: each query index occurs exactly once in `order`.
+                unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
             }
-        });
+        }
+    };
+    run_chunks(&cells, n, 512, work);
     out
+}
+
+/// Below this many queries the work runs on the calling thread: waking the pool costs more
+/// (tens of µs on a VM) than it saves.
+const SERIAL_BELOW: usize = 4096;
+
+/// Runs `work` over `cells` in tasks of about `per_task` queries (`queries` in all).
+fn run_chunks(cells: &[u32], queries: usize, per_task: usize, work: impl Fn(&[u32]) + Sync + Send) {
+    if queries < SERIAL_BELOW {
+        work(cells);
+    } else {
+        cells
+            .par_chunks(((cells.len() * per_task) / queries.max(1)).max(1))
+            .for_each(work);
+    }
 }
 
 /// Output slots of [`nearest`], written once each from parallel tasks.

@@ -123,10 +123,27 @@ fn choose_grid(points: &[Point3], target: f64) -> Option<Grid> {
     let area = (e[2] * e[1]).max(e[2] * e[2] * 1e-6);
     let mut h = (area * target / n).sqrt().max(h_floor);
     let mut grid = Grid::build(points, h as f32, lo, hi);
-    let occ = n / grid.occupied() as f64;
-    if (occ / target - 1.0).abs() > 0.3 {
-        h = (h * (target / occ).sqrt()).max(h_floor);
-        grid = Grid::build(points, h as f32, lo, hi);
+    let mut occ = n / grid.occupied() as f64;
+    // Occupancy grows like h^dim with dim = 2 on a surface, 3 in a volume: correct assuming a
+    // surface, then with the dimension the last two measurements imply (the first estimate is
+    // poor when a cell holds about one point, hence up to three corrections; each costs one
+    // counting sort).
+    let mut dim = 2.0;
+    for _ in 0..3 {
+        if (occ / target - 1.0).abs() <= 0.3 {
+            break;
+        }
+        let h_next = (h * (target / occ).powf(1.0 / dim)).max(h_floor);
+        if h_next == h {
+            break;
+        }
+        let next = Grid::build(points, h_next as f32, lo, hi);
+        let occ_next = n / next.occupied() as f64;
+        dim = ((occ_next / occ).ln() / (h_next / h).ln()).clamp(1.0, 3.0);
+        if !dim.is_finite() {
+            dim = 2.0;
+        }
+        (grid, h, occ) = (next, h_next, occ_next);
     }
     Some(grid)
 }

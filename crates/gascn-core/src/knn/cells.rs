@@ -8,8 +8,9 @@
 //!
 //! Exactness does not depend on the cell size: a query's answer is accepted only when its
 //! k-th distance is strictly inside the block (closer than the block's nearest face), so no
-//! point outside the block can be among or tied with its k nearest. Otherwise the query is
-//! answered by the kd-tree ([`super::KdIndex`]); the cell size only decides how often.
+//! point outside the block can be among or tied with its k nearest. Otherwise the block grows
+//! by rings of cells (up to [`MAX_RING`]) and, failing that, the kd-tree ([`super::KdIndex`])
+//! answers; the cell size only decides how often.
 
 use super::kdtree::{finish_self_row, KdIndex};
 use super::{dist_f64, Nearest, Neighbours};
@@ -27,6 +28,8 @@ const OCCUPANCY_NEAREST: f64 = 2.0;
 /// Nearest-point queries are grouped by super-cells of `SUPER`³ cells, and each group scores the
 /// block of cells one ring around its super-cell: one gather serves ~`SUPER`³× more queries.
 const SUPER: usize = 2;
+/// Widest block (in rings of cells around the query's cell) tried before the kd-tree fallback.
+const MAX_RING: usize = 3;
 /// Never allocate more than this many cells per point (collinear data, far outliers).
 const MAX_CELLS_PER_POINT: f64 = 8.0;
 
@@ -197,6 +200,7 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
     let [nx, ny, _] = grid.dims;
     let work = |chunk: &[u32]| {
         let mut cand = Candidates::default();
+        let mut wider = Candidates::default();
         let mut keys: Vec<u64> = Vec::new();
         let mut list: Vec<(f32, u32)> = Vec::with_capacity(want + 1);
         for &c in chunk {
@@ -212,6 +216,16 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
                 // accepted answer; fewer than `want` of them means the block does not decide.
                 cand.score_within(&q, margin * margin, &mut keys);
                 list.clear();
+                let mut ring = 1;
+                while keys.len() < want && ring < MAX_RING {
+                    // Undecided: widen the block by a ring of cells (rare; ~1% of queries on
+                    // surfaces) before paying for a kd-tree over the whole cloud.
+                    ring += 1;
+                    let wide = Block::ring(&grid, cc, ring);
+                    wider.gather(&grid, &wide);
+                    let m = face_distance(&grid, &q, &wide);
+                    wider.score_within(&q, m * m, &mut keys);
+                }
                 if keys.len() >= want {
                     keys.select_nth_unstable(want - 1);
                     keys[..want].sort_unstable();
@@ -367,6 +381,14 @@ struct Block {
 }
 
 impl Block {
+    /// The cells within `ring` cells of `cc` (Chebyshev distance), clipped to the grid.
+    fn ring(g: &Grid, cc: [usize; 3], ring: usize) -> Block {
+        Block {
+            lo: cc.map(|c| c.saturating_sub(ring)),
+            hi: [0, 1, 2].map(|d| (cc[d] + ring).min(g.dims[d] - 1)),
+        }
+    }
+
     /// The cells `first..first + span` per axis plus one ring around them, clipped to the grid.
     fn around(g: &Grid, first: [usize; 3], span: usize) -> Block {
         Block {

@@ -301,3 +301,25 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
         brute::nearest(&query, &flat)
     );
 }
+
+#[test]
+fn clustered_clouds_exercise_the_wider_blocks_and_the_tree() {
+    // Tight clusters far apart: most queries need neighbours from other clusters, beyond the
+    // 3×3×3 block (wider rings, then the kd-tree answer). Must still equal brute force.
+    let mut r = rand::rngs::StdRng::seed_from_u64(5);
+    let centres = random_cloud(30, 6, 10.0);
+    let pts: Vec<Point3> = (0..600)
+        .map(|i| {
+            let c = centres[i % 30];
+            [
+                c[0] + r.random::<f32>() * 0.05,
+                c[1] + r.random::<f32>() * 0.05,
+                c[2] + r.random::<f32>() * 0.05,
+            ]
+        })
+        .collect();
+    for (k, include_self) in [(20, true), (25, false), (45, true)] {
+        let opts = KnnOptions { include_self };
+        assert_same(&knn(&pts, k, &opts).unwrap(), &brute::knn(&pts, k, &opts));
+    }
+}

@@ -61,6 +61,16 @@ impl PointCloud {
         })
     }
 
+    /// An empty cloud with room for `n` points and, if asked, their normals and colours.
+    #[must_use]
+    pub fn with_capacity(n: usize, normals: bool, colors: bool) -> Self {
+        PointCloud {
+            points: Vec::with_capacity(n),
+            normals: normals.then(|| Vec::with_capacity(n)),
+            colors: colors.then(|| Vec::with_capacity(n)),
+        }
+    }
+
     /// Number of points.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -422,30 +422,6 @@ fn rgb_bits(b: &[u8]) -> u32 {
     u32::from_le_bytes([b[0], b[1], b[2], b[3]])
 }
 
-struct Sink {
-    points: Vec<Point3>,
-    normals: Option<Vec<Point3>>,
-    colors: Option<Vec<[u8; 3]>>,
-}
-
-impl Sink {
-    fn new(layout: &Layout, n: usize) -> Sink {
-        Sink {
-            points: Vec::with_capacity(n),
-            normals: layout.normals.map(|_| Vec::with_capacity(n)),
-            colors: layout.rgb.map(|_| Vec::with_capacity(n)),
-        }
-    }
-
-    fn finish(self) -> PointCloud {
-        PointCloud {
-            points: self.points,
-            normals: self.normals,
-            colors: self.colors,
-        }
-    }
-}
-
 /// Reads a PCD file.
 pub(crate) fn read(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     let header = parse_header(bytes, path)?;
@@ -539,7 +515,7 @@ fn read_records(data: &[u8], header: &Header, layout: &Layout, field_major: bool
         let s = at(f, i);
         f.ty.decode(&data[s..s + f.ty.size()])
     };
-    let mut sink = Sink::new(layout, n);
+    let mut sink = PointCloud::with_capacity(n, layout.normals.is_some(), layout.rgb.is_some());
     for i in 0..n {
         let [x, y, z] = layout.xyz;
         sink.points
@@ -552,7 +528,7 @@ fn read_records(data: &[u8], header: &Header, layout: &Layout, field_major: bool
             out.push(unpack_rgb(rgb_bits(&data[s..s + 4])));
         }
     }
-    sink.finish()
+    sink
 }
 
 fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Result<PointCloud> {
@@ -573,7 +549,11 @@ fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Res
         starts.push(tokens);
         tokens = tokens.saturating_add(f.count);
     }
-    let mut sink = Sink::new(layout, header.points);
+    let mut sink = PointCloud::with_capacity(
+        header.points,
+        layout.normals.is_some(),
+        layout.rgb.is_some(),
+    );
     let mut rest = data;
     let mut line_no = 0usize; // within the data
     let mut toks: Vec<&str> = Vec::with_capacity(tokens.min(1024));
@@ -651,7 +631,7 @@ fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Res
             ),
         ));
     }
-    Ok(sink.finish())
+    Ok(sink)
 }
 
 /// The first non-blank line of `rest`, if any.

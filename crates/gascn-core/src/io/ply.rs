@@ -421,9 +421,7 @@ fn color_channel(v: f64, ty: Scalar) -> u8 {
 
 /// Accumulates vertices as they are decoded.
 struct Sink {
-    points: Vec<Point3>,
-    normals: Option<Vec<Point3>>,
-    colors: Option<Vec<[u8; 3]>>,
+    cloud: PointCloud,
     color_types: [Scalar; 3],
 }
 
@@ -431,19 +429,19 @@ impl Sink {
     fn new(layout: &Layout, capacity: usize) -> Sink {
         let ty = |r: usize| layout.slots[r].map_or(Scalar::U8, |(_, t)| t);
         Sink {
-            points: Vec::with_capacity(capacity),
-            normals: layout.normals.then(|| Vec::with_capacity(capacity)),
-            colors: layout.colors.then(|| Vec::with_capacity(capacity)),
+            cloud: PointCloud::with_capacity(capacity, layout.normals, layout.colors),
             color_types: [ty(6), ty(7), ty(8)],
         }
     }
 
     fn push(&mut self, v: &[f64; 9]) {
-        self.points.push([v[0] as f32, v[1] as f32, v[2] as f32]);
-        if let Some(n) = &mut self.normals {
+        self.cloud
+            .points
+            .push([v[0] as f32, v[1] as f32, v[2] as f32]);
+        if let Some(n) = &mut self.cloud.normals {
             n.push([v[3] as f32, v[4] as f32, v[5] as f32]);
         }
-        if let Some(c) = &mut self.colors {
+        if let Some(c) = &mut self.cloud.colors {
             let t = self.color_types;
             c.push([
                 color_channel(v[6], t[0]),
@@ -454,11 +452,7 @@ impl Sink {
     }
 
     fn finish(self) -> PointCloud {
-        PointCloud {
-            points: self.points,
-            normals: self.normals,
-            colors: self.colors,
-        }
+        self.cloud
     }
 }
 

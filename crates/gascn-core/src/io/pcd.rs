@@ -13,7 +13,7 @@ use std::io::Write;
 use std::path::Path;
 
 use super::{clip, lzf, show_line, split_line, PcdEncoding};
-use crate::cloud::{Point3, PointCloud};
+use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
 
 const FORMAT: &str = "PCD";

@@ -44,6 +44,7 @@ mod lzf;
 mod npy;
 mod pcd;
 mod ply;
+mod scalar;
 mod xyz;
 
 /// How a PLY file stores its data.

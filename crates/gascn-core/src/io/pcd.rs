@@ -12,6 +12,7 @@
 use std::io::Write;
 use std::path::Path;
 
+use super::scalar::Scalar;
 use super::{clip, lzf, show_line, split_line, PcdEncoding};
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
@@ -22,22 +23,8 @@ fn format_err(path: &Path, problem: impl Into<String>) -> Error {
     Error::format(path, FORMAT, problem)
 }
 
-/// A field's storage type: `TYPE` letter and `SIZE`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Scalar {
-    I8,
-    U8,
-    I16,
-    U16,
-    I32,
-    U32,
-    I64,
-    U64,
-    F32,
-    F64,
-}
-
 impl Scalar {
+    /// The type a PCD header gives as a `TYPE` letter and a `SIZE`.
     fn new(ty: &str, size: usize) -> Option<Scalar> {
         Some(match (ty, size) {
             ("I", 1) => Scalar::I8,
@@ -52,38 +39,6 @@ impl Scalar {
             ("F", 8) => Scalar::F64,
             _ => return None,
         })
-    }
-
-    fn size(self) -> usize {
-        match self {
-            Scalar::I8 | Scalar::U8 => 1,
-            Scalar::I16 | Scalar::U16 => 2,
-            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
-            Scalar::I64 | Scalar::U64 | Scalar::F64 => 8,
-        }
-    }
-
-    /// Decodes one little-endian value; `b` holds exactly `self.size()` bytes.
-    fn decode(self, b: &[u8]) -> f64 {
-        macro_rules! le {
-            ($t:ty, $n:literal) => {{
-                let mut a = [0u8; $n];
-                a.copy_from_slice(b);
-                <$t>::from_le_bytes(a)
-            }};
-        }
-        match self {
-            Scalar::I8 => f64::from(le!(i8, 1)),
-            Scalar::U8 => f64::from(le!(u8, 1)),
-            Scalar::I16 => f64::from(le!(i16, 2)),
-            Scalar::U16 => f64::from(le!(u16, 2)),
-            Scalar::I32 => f64::from(le!(i32, 4)),
-            Scalar::U32 => f64::from(le!(u32, 4)),
-            Scalar::I64 => le!(i64, 8) as f64,
-            Scalar::U64 => le!(u64, 8) as f64,
-            Scalar::F32 => f64::from(le!(f32, 4)),
-            Scalar::F64 => le!(f64, 8),
-        }
     }
 
     /// Parses one ASCII value of this type.
@@ -513,7 +468,7 @@ fn read_records(data: &[u8], header: &Header, layout: &Layout, field_major: bool
     let value = |fi: usize, i: usize| {
         let f = &header.fields[fi];
         let s = at(f, i);
-        f.ty.decode(&data[s..s + f.ty.size()])
+        f.ty.decode(&data[s..s + f.ty.size()], false)
     };
     let mut sink = PointCloud::with_capacity(n, layout.normals.is_some(), layout.rgb.is_some());
     for i in 0..n {

@@ -21,24 +21,12 @@ use ply_rs::ply::{
 };
 use ply_rs::writer::Writer;
 
+use super::scalar::Scalar;
 use super::{clip, show_line, split_line, PlyEncoding};
 use crate::cloud::{Point3, PointCloud};
 use crate::error::{Error, Result};
 
 const FORMAT: &str = "PLY";
-
-/// A PLY scalar type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Scalar {
-    I8,
-    U8,
-    I16,
-    U16,
-    I32,
-    U32,
-    F32,
-    F64,
-}
 
 impl Scalar {
     /// The type a header names, under its classic or sized name (`uchar` = `uint8`).
@@ -56,20 +44,6 @@ impl Scalar {
         })
     }
 
-    /// Size in bytes in a binary payload.
-    fn size(self) -> usize {
-        match self {
-            Scalar::I8 | Scalar::U8 => 1,
-            Scalar::I16 | Scalar::U16 => 2,
-            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
-            Scalar::F64 => 8,
-        }
-    }
-
-    fn is_float(self) -> bool {
-        matches!(self, Scalar::F32 | Scalar::F64)
-    }
-
     fn to_ply_rs(self) -> ScalarType {
         match self {
             Scalar::I8 => ScalarType::Char,
@@ -80,31 +54,9 @@ impl Scalar {
             Scalar::U32 => ScalarType::UInt,
             Scalar::F32 => ScalarType::Float,
             Scalar::F64 => ScalarType::Double,
-        }
-    }
-
-    /// Decodes one value; `b` holds exactly `self.size()` bytes.
-    fn decode(self, b: &[u8], big_endian: bool) -> f64 {
-        macro_rules! num {
-            ($t:ty, $n:literal) => {{
-                let mut a = [0u8; $n];
-                a.copy_from_slice(b);
-                if big_endian {
-                    <$t>::from_be_bytes(a)
-                } else {
-                    <$t>::from_le_bytes(a)
-                }
-            }};
-        }
-        match self {
-            Scalar::I8 => f64::from(num!(i8, 1)),
-            Scalar::U8 => f64::from(num!(u8, 1)),
-            Scalar::I16 => f64::from(num!(i16, 2)),
-            Scalar::U16 => f64::from(num!(u16, 2)),
-            Scalar::I32 => f64::from(num!(i32, 4)),
-            Scalar::U32 => f64::from(num!(u32, 4)),
-            Scalar::F32 => f64::from(num!(f32, 4)),
-            Scalar::F64 => num!(f64, 8),
+            // `from_name` is the only way a PLY header yields a Scalar, and it never yields
+            // these: PLY has no 64-bit integer types.
+            Scalar::I64 | Scalar::U64 => unreachable!("no 64-bit integers in PLY"),
         }
     }
 }

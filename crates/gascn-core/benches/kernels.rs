@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use gascn_core::chamfer;
 use gascn_core::knn::{knn, KnnOptions};
 use gascn_core::Point3;
-use rand::{Rng, SeedableRng};
+use rand::{RngExt, SeedableRng};
 use std::hint::black_box;
 
 fn sphere(n: usize, seed: u64, jitter: f32) -> Vec<Point3> {

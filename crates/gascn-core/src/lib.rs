@@ -21,13 +21,18 @@
 
 #![warn(missing_docs)]
 
+pub mod camera;
 pub mod chamfer;
 pub mod cloud;
+pub mod data;
 pub mod device;
 pub mod error;
 pub mod grid;
 pub mod io;
 pub mod knn;
+pub mod mesh;
+pub mod shapes;
 
 pub use cloud::{Point3, PointCloud};
 pub use error::{Error, Result};
+pub use mesh::TriMesh;

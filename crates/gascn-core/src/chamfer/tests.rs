@@ -1,6 +1,6 @@
 use super::*;
 use crate::Error;
-use rand::{Rng, SeedableRng};
+use rand::{RngExt, SeedableRng};
 
 fn cloud(n: usize, seed: u64) -> Vec<Point3> {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);

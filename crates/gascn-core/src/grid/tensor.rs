@@ -223,7 +223,7 @@ pub fn densify(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{rngs::StdRng, Rng, SeedableRng};
+    use rand::{rngs::StdRng, RngExt, SeedableRng};
 
     fn to_vec(t: &Tensor) -> Vec<f32> {
         Vec::<f32>::try_from(&t.to_kind(Kind::Float).reshape([-1])).expect("float tensor")

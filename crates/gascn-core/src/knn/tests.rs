@@ -1,6 +1,6 @@
 use super::*;
 use proptest::prelude::*;
-use rand::{Rng, SeedableRng};
+use rand::{RngExt, SeedableRng};
 
 fn random_cloud(n: usize, seed: u64, scale: f32) -> Vec<Point3> {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);

@@ -31,6 +31,7 @@ pub mod grid;
 pub mod io;
 pub mod knn;
 pub mod mesh;
+pub mod render;
 pub mod shapes;
 
 pub use cloud::{Point3, PointCloud};

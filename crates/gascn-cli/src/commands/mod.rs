@@ -2,11 +2,12 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
-use gascn_core::chamfer::{self, CD_L1_DISPLAY_SCALE, CD_L2_DISPLAY_SCALE, DEFAULT_TAU};
-use gascn_core::io::{self, Format};
-use gascn_core::PointCloud;
+use gascn_core::chamfer::DEFAULT_TAU;
 use std::ffi::OsString;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
+
+mod cloud;
+mod render;
 use std::process::ExitCode;
 
 /// Exit status for a failed command (bad input file, I/O error); usage errors exit with 2.
@@ -40,6 +41,12 @@ enum Command {
     /// Print a point cloud's size, bounds and attributes.
     #[command(after_help = EXIT_CODES)]
     Info(InfoArgs),
+    /// Render point clouds to a PNG, side by side (partial, coarse, fine, ground truth ...).
+    ///
+    /// Each input is one panel, drawn with the same scale and centre so they line up; an
+    /// orthographic point-splat view shaded by depth (or by normals, when a file has them).
+    #[command(after_help = EXIT_CODES)]
+    Render(RenderArgs),
 }
 
 #[derive(Debug, Args)]
@@ -83,6 +90,41 @@ struct InfoArgs {
     json: bool,
 }
 
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// Point clouds, one panel each, left to right.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output PNG (written atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Panel size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "480x480")]
+    size: String,
+    /// View azimuth about the up axis, degrees.
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    azimuth: f32,
+    /// View elevation above the horizontal, degrees.
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    elevation: f32,
+    /// The clouds' up axis: z (YCB, gascn's shapes) or y (ShapeNet/PCN).
+    #[arg(long, default_value = "z")]
+    up: String,
+    /// Splat radius in pixels.
+    #[arg(long, default_value_t = 1.5)]
+    point_radius: f32,
+    /// Colour every panel by each point's distance to the nearest point of this cloud (the
+    /// paper's Fig. 7 error map; scale 0..--max-distance).
+    #[arg(long, value_name = "CLOUD")]
+    distance_to: Option<PathBuf>,
+    /// Top of the distance colour scale, in the clouds' units (default: the 95th percentile).
+    #[arg(long, requires = "distance_to")]
+    max_distance: Option<f32>,
+    /// Frame each panel on its own instead of one shared framing.
+    #[arg(long)]
+    separate_framing: bool,
+}
+
 /// Parses `args` and runs the chosen subcommand.
 pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
     let cli = match Cli::try_parse_from(args) {
@@ -94,99 +136,10 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         }
     };
     match cli.command {
-        Command::Metrics(a) => metrics(&a),
-        Command::Convert(a) => convert(&a),
-        Command::Info(a) => info(&a),
+        Command::Metrics(a) => cloud::metrics(&a),
+        Command::Convert(a) => cloud::convert(&a),
+        Command::Info(a) => cloud::info(&a),
+        Command::Render(a) => render::render(&a),
     }?;
     Ok(ExitCode::SUCCESS)
-}
-
-fn read(path: &Path, format: Option<&str>) -> Result<PointCloud> {
-    let cloud = match format {
-        Some(f) => io::read_point_cloud_as(path, Format::parse(f)?)?,
-        None => io::read_point_cloud(path)?,
-    };
-    Ok(cloud)
-}
-
-fn metrics(a: &MetricsArgs) -> Result<()> {
-    let pred = read(&a.pred, None)?;
-    let gt = read(&a.gt, None)?;
-    let m = chamfer::metrics(&pred.points, &gt.points, a.tau)?;
-    if a.json {
-        let mut v = serde_json::to_value(m)?;
-        v["pred"] = a.pred.display().to_string().into();
-        v["gt"] = a.gt.display().to_string().into();
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        println!("prediction    {} ({} points)", a.pred.display(), m.n_pred);
-        println!("ground truth  {} ({} points)", a.gt.display(), m.n_gt);
-        println!("CD-L1 x1e3    {:.4}", m.cd_l1 * CD_L1_DISPLAY_SCALE);
-        println!("CD-L2 x1e4    {:.4}", m.cd_l2 * CD_L2_DISPLAY_SCALE);
-        println!(
-            "F-score@{}  {:.4}  (precision {:.4}, recall {:.4})",
-            m.tau, m.f_score, m.precision, m.recall
-        );
-    }
-    Ok(())
-}
-
-fn convert(a: &ConvertArgs) -> Result<()> {
-    let cloud = read(&a.input, a.from.as_deref())?;
-    let format = match &a.to {
-        Some(f) => Format::parse(f)?,
-        None => Format::from_path(&a.output)?,
-    };
-    io::write_point_cloud_as(&a.output, &cloud, format)?;
-    eprintln!(
-        "wrote {} points to {} ({})",
-        cloud.len(),
-        a.output.display(),
-        format.name()
-    );
-    Ok(())
-}
-
-fn info(a: &InfoArgs) -> Result<()> {
-    let cloud = read(&a.file, a.format.as_deref())?;
-    let (lo, hi) = cloud.bounds().context("the cloud is empty")?;
-    let n = cloud.len() as f64;
-    let mut centroid = [0f64; 3];
-    for p in &cloud.points {
-        for d in 0..3 {
-            centroid[d] += f64::from(p[d]) / n;
-        }
-    }
-    let extent: Vec<f32> = (0..3).map(|d| hi[d] - lo[d]).collect();
-    let mut attributes = vec!["x,y,z"];
-    if cloud.normals.is_some() {
-        attributes.push("normals");
-    }
-    if cloud.colors.is_some() {
-        attributes.push("colors");
-    }
-    if a.json {
-        let v = serde_json::json!({
-            "file": a.file.display().to_string(),
-            "points": cloud.len(),
-            "min": lo, "max": hi, "extent": extent, "centroid": centroid,
-            "normals": cloud.normals.is_some(), "colors": cloud.colors.is_some(),
-        });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        println!("file        {}", a.file.display());
-        println!("points      {}", cloud.len());
-        println!("attributes  {}", attributes.join(", "));
-        println!("min         {:.6} {:.6} {:.6}", lo[0], lo[1], lo[2]);
-        println!("max         {:.6} {:.6} {:.6}", hi[0], hi[1], hi[2]);
-        println!(
-            "extent      {:.6} {:.6} {:.6}",
-            extent[0], extent[1], extent[2]
-        );
-        println!(
-            "centroid    {:.6} {:.6} {:.6}",
-            centroid[0], centroid[1], centroid[2]
-        );
-    }
-    Ok(())
 }

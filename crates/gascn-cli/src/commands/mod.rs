@@ -7,6 +7,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 mod cloud;
+mod data;
 mod render;
 use std::process::ExitCode;
 
@@ -47,6 +48,120 @@ enum Command {
     /// orthographic point-splat view shaded by depth (or by normals, when a file has them).
     #[command(after_help = EXIT_CODES)]
     Render(RenderArgs),
+    /// Make a training set in the PCN layout from procedural shapes or a folder of meshes.
+    ///
+    /// Each object gets a complete cloud sampled uniformly on its surface and --views partial
+    /// clouds from a virtual depth camera (random poses on a sphere, as PCN), written as
+    /// {train,val,test}/partial/<category>/<model>/00.pcd … and
+    /// {train,val,test}/complete/<category>/<model>.pcd with a PCN.json index. Objects, not
+    /// views, are split. Rerunning into the same folder skips objects already written.
+    #[command(after_help = EXIT_CODES)]
+    MakeDataset(MakeDatasetArgs),
+    /// Scan one mesh with the virtual depth camera: its partial views as point clouds.
+    #[command(after_help = EXIT_CODES)]
+    Scan(ScanArgs),
+    /// Turn a 16-bit depth PNG (YCB, RealSense, Kinect) into a point cloud in the camera frame.
+    #[command(after_help = EXIT_CODES)]
+    DepthToCloud(DepthToCloudArgs),
+}
+
+#[derive(Debug, Args)]
+struct MakeDatasetArgs {
+    /// Use gascn's procedural shape families.
+    #[arg(long)]
+    procedural: bool,
+    /// Use every mesh file (.obj, .ply, .off, .stl) under this folder; the category is the
+    /// name of the folder holding each file.
+    #[arg(long, value_name = "DIR", conflicts_with = "procedural")]
+    meshes: Option<PathBuf>,
+    /// Output folder (created; an existing dataset there is extended, not overwritten).
+    #[arg(long)]
+    out: PathBuf,
+    /// Procedural objects per category.
+    #[arg(long, default_value_t = 100)]
+    per_category: usize,
+    /// Procedural categories, comma-separated (default: all).
+    #[arg(long)]
+    categories: Option<String>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Points per complete cloud (PCN 16384; 9216 for bottle-style sets).
+    #[arg(long, default_value_t = 16384)]
+    points: usize,
+    /// Partial views per object.
+    #[arg(long, default_value_t = 8)]
+    views: usize,
+    /// Sensor model: off, light or realistic.
+    #[arg(long, default_value = "realistic")]
+    noise: String,
+    /// Depth image size, WIDTHxHEIGHT (PCN: 160x120).
+    #[arg(long, default_value = "160x120")]
+    resolution: String,
+    /// Focal length in pixels (default: 100 scaled with the width, PCN's).
+    #[arg(long)]
+    focal: Option<f64>,
+    /// Train,val,test fractions of each category's objects.
+    #[arg(long, default_value = "0.8,0.1,0.1")]
+    split: String,
+    /// Redraw views with fewer points than this.
+    #[arg(long, default_value_t = 64)]
+    min_view_points: usize,
+    /// The meshes' up axis, y or z (procedural shapes are z-up).
+    #[arg(long)]
+    up: Option<String>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+struct ScanArgs {
+    /// Mesh file (.obj, .ply, .off, .stl).
+    mesh: PathBuf,
+    /// Output cloud; with several views, `NAME_00.EXT`, `NAME_01.EXT`, … beside it.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Number of random views.
+    #[arg(long, default_value_t = 8)]
+    views: usize,
+    /// Sensor model: off, light or realistic.
+    #[arg(long, default_value = "realistic")]
+    noise: String,
+    /// Seed of the poses and the noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Depth image size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "160x120")]
+    resolution: String,
+    /// Focal length in pixels (default: 100 scaled with the width).
+    #[arg(long)]
+    focal: Option<f64>,
+    /// Camera distance from the mesh's bounding-box centre, in the mesh's units (default:
+    /// the distance at which the whole object fits the image).
+    #[arg(long)]
+    distance: Option<f64>,
+    /// Write all views merged into one cloud at the output path.
+    #[arg(long)]
+    merge: bool,
+}
+
+#[derive(Debug, Args)]
+struct DepthToCloudArgs {
+    /// 16-bit grayscale depth PNG.
+    depth: PathBuf,
+    /// Pinhole intrinsics in pixels: fx,fy,cx,cy.
+    #[arg(long)]
+    intrinsics: String,
+    /// Raw depth units per metre (1000 for millimetre PNGs, YCB's 10000 for 0.1 mm).
+    #[arg(long, default_value_t = 1000.0)]
+    depth_scale: f64,
+    /// Mask PNG of the same size; only pixels where it is non-zero are kept.
+    #[arg(long)]
+    mask: Option<PathBuf>,
+    /// Output cloud (.ply, .pcd, .npy, .xyz), camera frame, metres.
+    #[arg(short, long)]
+    output: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -140,6 +255,14 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::Convert(a) => cloud::convert(&a),
         Command::Info(a) => cloud::info(&a),
         Command::Render(a) => render::render(&a),
+        Command::MakeDataset(a) => {
+            if !data::make_dataset(&a)? {
+                return Ok(ExitCode::from(EXIT_FAILURE));
+            }
+            Ok(())
+        }
+        Command::Scan(a) => data::scan(&a),
+        Command::DepthToCloud(a) => data::depth_to_cloud(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

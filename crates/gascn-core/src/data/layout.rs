@@ -270,13 +270,29 @@ impl DatasetWriter {
         partials: &[PointCloud],
         views: Option<&ViewsFile>,
     ) -> Result<()> {
+        self.write_object_files(split, category, model, complete, partials, views)?;
+        self.record(split, category, model);
+        Ok(())
+    }
+
+    /// [`DatasetWriter::write_object`] without recording it in the index: for writing objects
+    /// from several threads, then calling [`DatasetWriter::record`] for each.
+    ///
+    /// # Errors
+    /// As [`DatasetWriter::write_object`].
+    pub fn write_object_files(
+        &self,
+        split: Split,
+        category: &str,
+        model: &str,
+        complete: &PointCloud,
+        partials: &[PointCloud],
+        views: Option<&ViewsFile>,
+    ) -> Result<()> {
         check_name("category", category)?;
         check_name("model", model)?;
         if partials.is_empty() {
-            return Err(Error::invalid(
-                "partials",
-                "an object needs at least one view",
-            ));
+            return Err(Error::invalid("partials", "an object needs at least one view"));
         }
         if let Some(v) = views {
             if v.views.len() != partials.len() {
@@ -293,9 +309,8 @@ impl DatasetWriter {
         if let Some(v) = views {
             write_json(&dir.join(VIEWS_FILE), v)?;
         }
-        write_pcd(&complete_path(&self.root, split, category, model), complete)?;
-        self.record(split, category, model);
-        Ok(())
+        // Last: its presence marks the object complete.
+        write_pcd(&complete_path(&self.root, split, category, model), complete)
     }
 
     /// Adds an object to the index without writing files (for objects a resumed run skipped).

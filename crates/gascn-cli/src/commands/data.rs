@@ -1,0 +1,244 @@
+//! Commands that make data: `make-dataset`, `scan`, `depth-to-cloud`.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{bail, Context, Result};
+use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel};
+use gascn_core::data::make::{self, MakeConfig, Source, SplitFractions};
+use gascn_core::data::UpAxis;
+use gascn_core::io::{self, Format};
+use gascn_core::mesh::read_mesh;
+use gascn_core::shapes::Category;
+use gascn_core::PointCloud;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::{DepthToCloudArgs, MakeDatasetArgs, ScanArgs};
+
+/// `fx,fy,cx,cy` for a `width`×`height` image.
+fn parse_intrinsics(text: &str, width: u32, height: u32) -> Result<Intrinsics> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--intrinsics {text:?}: expected four numbers fx,fy,cx,cy"))?;
+    let [fx, fy, cx, cy] = v[..] else {
+        bail!("--intrinsics {text:?}: expected four numbers fx,fy,cx,cy, got {}", v.len());
+    };
+    Ok(Intrinsics::new(width, height, fx, fy, cx, cy)?)
+}
+
+/// `WIDTHxHEIGHT`.
+fn parse_resolution(text: &str) -> Result<(u32, u32)> {
+    let parsed = text
+        .split_once(['x', 'X'])
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)));
+    parsed.with_context(|| format!("--resolution {text:?}: expected WIDTHxHEIGHT, e.g. 160x120"))
+}
+
+/// The camera a `--resolution`/`--focal` pair describes (principal point at the centre).
+fn camera_of(resolution: &str, focal: Option<f64>) -> Result<Intrinsics> {
+    let (w, h) = parse_resolution(resolution)?;
+    // PCN's 100 px at 160 px wide, scaled with the width by default.
+    let f = focal.unwrap_or(100.0 * f64::from(w) / 160.0);
+    Ok(Intrinsics::new(
+        w,
+        h,
+        f,
+        f,
+        f64::from(w) / 2.0,
+        f64::from(h) / 2.0,
+    )?)
+}
+
+fn parse_split(text: &str) -> Result<SplitFractions> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--split {text:?}: expected train,val,test fractions"))?;
+    let [train, val, test] = v[..] else {
+        bail!("--split {text:?}: expected three fractions train,val,test");
+    };
+    let sum = train + val + test;
+    if !(sum > 0.0) || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+        bail!("--split {text:?}: fractions must be non-negative with a positive sum");
+    }
+    Ok(SplitFractions {
+        val: val / sum,
+        test: test / sum,
+    })
+}
+
+fn progress_bar(total: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    if let Ok(style) = ProgressStyle::with_template(&format!(
+        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta_precise}}]"
+    )) {
+        bar.set_style(style);
+    }
+    bar.enable_steady_tick(Duration::from_millis(500));
+    bar
+}
+
+pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
+    let source = match (&a.meshes, a.procedural) {
+        (Some(dir), false) => Source::Meshes { dir: dir.clone() },
+        (None, true) => {
+            let categories = match &a.categories {
+                Some(list) => list
+                    .split(',')
+                    .map(|c| c.parse::<Category>())
+                    .collect::<std::result::Result<Vec<_>, _>>()?,
+                None => Category::ALL.to_vec(),
+            };
+            Source::Procedural {
+                categories,
+                per_category: a.per_category,
+            }
+        }
+        _ => bail!("give exactly one of --procedural or --meshes DIR"),
+    };
+    let config = MakeConfig {
+        source,
+        complete_points: a.points,
+        views: a.views,
+        intrinsics: camera_of(&a.resolution, a.focal)?,
+        noise: NoisePreset::parse(&a.noise)?,
+        seed: a.seed,
+        fractions: parse_split(&a.split)?,
+        min_view_points: a.min_view_points,
+        up: match &a.up {
+            Some(u) => UpAxis::parse(u)?,
+            None => UpAxis::Z,
+        },
+    };
+    let total = make::plan(&config)?.len();
+    let bar = progress_bar(total as u64, "objects");
+    let summary = make::make_dataset(&config, &a.out, &|done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!("dataset      {}", a.out.display());
+        println!(
+            "written      {} objects (train {}, val {}, test {}), {} kept from an earlier run",
+            summary.written.iter().sum::<usize>(),
+            summary.written[0],
+            summary.written[1],
+            summary.written[2],
+            summary.skipped
+        );
+        let (lo, mean, hi) = summary.partial_points;
+        println!(
+            "views        {} per object; partial points min {lo}, mean {mean:.0}, max {hi}; {} redrawn",
+            a.views, summary.redrawn_views
+        );
+        println!("complete     {} points per object", a.points);
+        println!("{:<14} {:>6} {:>6} {:>6}", "category", "train", "val", "test");
+        for (cat, [tr, va, te]) in &summary.categories {
+            println!("{cat:<14} {tr:>6} {va:>6} {te:>6}");
+        }
+        println!("time         {:.1} s", summary.seconds);
+    }
+    for (object, reason) in &summary.failed {
+        eprintln!("failed: {object}: {reason}");
+    }
+    if !summary.failed.is_empty() {
+        eprintln!("{} object(s) failed; the rest were written", summary.failed.len());
+    }
+    Ok(summary.failed.is_empty())
+}
+
+/// `scan.ply` → `scan_00.ply`, `scan_01.ply`, … for several views.
+fn view_path(out: &Path, i: usize, views: usize) -> PathBuf {
+    if views == 1 {
+        return out.to_owned();
+    }
+    let stem = out
+        .file_stem()
+        .map_or_else(|| "view".to_owned(), |s| s.to_string_lossy().into_owned());
+    let name = match out.extension() {
+        Some(ext) => format!("{stem}_{i:02}.{}", ext.to_string_lossy()),
+        None => format!("{stem}_{i:02}"),
+    };
+    out.with_file_name(name)
+}
+
+pub(super) fn scan(a: &ScanArgs) -> Result<()> {
+    let format = Format::from_path(&a.output)?;
+    let mut mesh = read_mesh(&a.mesh)?;
+    let (lo, hi) = mesh.bounds().context("the mesh has no vertices")?;
+    // The cameras orbit the origin: centre the mesh, then move results back.
+    let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
+    mesh.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);
+    let config = ScanConfig {
+        views: a.views,
+        intrinsics: camera_of(&a.resolution, a.focal)?,
+        distance: a.distance,
+        sensor: SensorModel::preset(NoisePreset::parse(&a.noise)?),
+        seed: a.seed,
+    };
+    let views = camera::scan(&mesh, &config)?;
+    let shift = |cloud: &PointCloud| {
+        PointCloud::from_points(
+            cloud
+                .points
+                .iter()
+                .map(|p| [p[0] + c[0], p[1] + c[1], p[2] + c[2]])
+                .collect(),
+        )
+    };
+    if a.merge {
+        let points: Vec<_> = views.iter().flat_map(|v| shift(&v.cloud).points).collect();
+        io::write_point_cloud_as(&a.output, &PointCloud::from_points(points.clone()), format)?;
+        eprintln!(
+            "wrote {} points from {} views to {}",
+            points.len(),
+            views.len(),
+            a.output.display()
+        );
+        return Ok(());
+    }
+    for (i, v) in views.iter().enumerate() {
+        let path = view_path(&a.output, i, views.len());
+        if v.cloud.is_empty() {
+            eprintln!("view {i:02}: no returns (the object is outside the view), not written");
+            continue;
+        }
+        io::write_point_cloud_as(&path, &shift(&v.cloud), format)?;
+        let eye = v.pose.eye();
+        eprintln!(
+            "view {i:02}: {:>6} points -> {} (camera at {:.3} {:.3} {:.3})",
+            v.cloud.len(),
+            path.display(),
+            eye[0] + f64::from(c[0]),
+            eye[1] + f64::from(c[1]),
+            eye[2] + f64::from(c[2])
+        );
+    }
+    Ok(())
+}
+
+pub(super) fn depth_to_cloud(a: &DepthToCloudArgs) -> Result<()> {
+    let format = Format::from_path(&a.output)?;
+    let png = camera::read_depth_png(&a.depth)?;
+    let intrinsics = parse_intrinsics(&a.intrinsics, png.width, png.height)?;
+    let cloud = camera::depth_png_to_cloud(&a.depth, &intrinsics, a.depth_scale, a.mask.as_deref())?;
+    if cloud.is_empty() {
+        bail!(
+            "{}: no valid depth pixels{}",
+            a.depth.display(),
+            if a.mask.is_some() { " inside the mask" } else { "" }
+        );
+    }
+    io::write_point_cloud_as(&a.output, &cloud, format)?;
+    eprintln!(
+        "wrote {} points ({}x{} depth image) to {}",
+        cloud.len(),
+        png.width,
+        png.height,
+        a.output.display()
+    );
+    Ok(())
+}

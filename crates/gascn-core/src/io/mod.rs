@@ -43,8 +43,8 @@ use crate::error::{Error, Result};
 mod lzf;
 mod npy;
 mod pcd;
-mod ply;
-mod scalar;
+pub(crate) mod ply;
+pub(crate) mod scalar;
 mod xyz;
 
 /// How a PLY file stores its data.

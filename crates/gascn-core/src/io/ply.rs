@@ -10,7 +10,8 @@
 //! a map of `String` keys per vertex, about 20 ms for a 16k-vertex scan with normals and
 //! colours, where the layout-driven decode takes under 1 ms. ASCII payloads are parsed by `ply-rs`
 //! (through [`PropertyAccess`] into a fixed struct, not a map), and writing uses its `Writer`.
-//! Elements after `vertex` (faces, edges) are never read: a mesh reads as its vertices.
+//! Elements after `vertex` (faces, edges) are never read: a mesh reads as its vertices. The mesh
+//! reader (`crate::mesh`) reuses this header parser and reads the faces itself.
 
 use std::io::Write;
 use std::path::Path;
@@ -62,27 +63,27 @@ impl Scalar {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
+pub(crate) enum Kind {
     Scalar(Scalar),
     List { count: Scalar, item: Scalar },
 }
 
 #[derive(Debug, Clone)]
-struct Prop {
-    name: String,
-    kind: Kind,
+pub(crate) struct Prop {
+    pub(crate) name: String,
+    pub(crate) kind: Kind,
 }
 
 #[derive(Debug, Clone)]
-struct Element {
-    name: String,
-    count: usize,
-    props: Vec<Prop>,
+pub(crate) struct Element {
+    pub(crate) name: String,
+    pub(crate) count: usize,
+    pub(crate) props: Vec<Prop>,
 }
 
 impl Element {
     /// Bytes one record takes when it has no lists; `None` otherwise.
-    fn fixed_size(&self) -> Option<usize> {
+    pub(crate) fn fixed_size(&self) -> Option<usize> {
         self.props.iter().try_fold(0usize, |acc, p| match p.kind {
             Kind::Scalar(s) => Some(acc + s.size()),
             Kind::List { .. } => None,
@@ -90,7 +91,7 @@ impl Element {
     }
 
     /// The fewest bytes one record can take (every list empty).
-    fn min_size(&self) -> usize {
+    pub(crate) fn min_size(&self) -> usize {
         self.props
             .iter()
             .map(|p| match p.kind {
@@ -117,11 +118,11 @@ impl Element {
     }
 }
 
-struct Header {
-    encoding: PlyEncoding,
-    elements: Vec<Element>,
+pub(crate) struct Header {
+    pub(crate) encoding: PlyEncoding,
+    pub(crate) elements: Vec<Element>,
     /// Byte offset of the payload.
-    data_start: usize,
+    pub(crate) data_start: usize,
 }
 
 fn format_err(path: &Path, problem: impl Into<String>) -> Error {
@@ -150,7 +151,8 @@ fn parse_count(tok: &str, path: &Path, line_no: usize) -> Result<usize> {
     })
 }
 
-fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
+/// Parses the header (shared with the mesh reader, `mesh/ply.rs`).
+pub(crate) fn parse_header(bytes: &[u8], path: &Path) -> Result<Header> {
     let (first, mut rest) = split_line(bytes);
     if first.trim_ascii_end() != b"ply" {
         return Err(format_err(

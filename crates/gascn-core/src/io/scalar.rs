@@ -3,7 +3,7 @@
 
 /// A stored numeric type. PLY has no 64-bit integers; PCD has all ten.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Scalar {
+pub(crate) enum Scalar {
     I8,
     U8,
     I16,
@@ -18,7 +18,7 @@ pub(super) enum Scalar {
 
 impl Scalar {
     /// Size in bytes in a binary payload.
-    pub(super) fn size(self) -> usize {
+    pub(crate) fn size(self) -> usize {
         match self {
             Scalar::I8 | Scalar::U8 => 1,
             Scalar::I16 | Scalar::U16 => 2,
@@ -27,12 +27,12 @@ impl Scalar {
         }
     }
 
-    pub(super) fn is_float(self) -> bool {
+    pub(crate) fn is_float(self) -> bool {
         matches!(self, Scalar::F32 | Scalar::F64)
     }
 
     /// Decodes one value; `b` holds exactly `self.size()` bytes.
-    pub(super) fn decode(self, b: &[u8], big_endian: bool) -> f64 {
+    pub(crate) fn decode(self, b: &[u8], big_endian: bool) -> f64 {
         macro_rules! num {
             ($t:ty, $n:literal) => {{
                 let mut a = [0u8; $n];

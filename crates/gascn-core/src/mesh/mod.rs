@@ -10,7 +10,7 @@
 //!
 //! | format | reads | writes |
 //! | --- | --- | --- |
-//! | OBJ (`.obj`) | `v` and `f` lines via `tobj`: polygons, negative (relative) indices, `v/vt/vn` face tokens, any number of objects/groups (merged into one mesh); texture coordinates, normals, vertex colours and materials ignored | `v x y z` and `f a b c` text |
+//! | OBJ (`.obj`) | `v` and `f` lines via `tobj`: polygons, negative (relative) indices, `v/vt/vn` face tokens, any number of objects/groups (merged into one mesh; vertices renumbered in order of use, unused ones dropped); texture coordinates, normals, vertex colours and materials ignored | `v x y z` and `f a b c` text |
 //! | PLY (`.ply`) | ASCII, binary little- and big-endian; a `vertex` element with scalar `x`, `y`, `z` (any numeric type; other properties skipped) and a `face` element with a list `vertex_indices` or `vertex_index` (any integer types); other elements skipped | binary little-endian, `float x, y, z`, `list uchar int vertex_indices` |
 //! | OFF (`.off`) | ASCII `OFF` and its `C`/`N`/`ST` variants (extra per-vertex values and per-face colours skipped), `#` comments | `OFF` text |
 //! | STL (`.stl`) | ASCII and binary via `stl_io` (identical corners merged into shared vertices) | binary, with face normals |

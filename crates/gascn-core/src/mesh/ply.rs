@@ -304,12 +304,6 @@ impl Layout {
                 ))
             }
         }
-        if v.count > u32::MAX as usize {
-            return Err(Error::Unsupported {
-                path: path.to_owned(),
-                what: format!("{} vertices (at most 2^32 - 1)", v.count),
-            });
-        }
         Ok(Layout {
             vertex,
             face,
@@ -377,6 +371,13 @@ pub(super) fn read(bytes: &[u8], path: &Path) -> Result<RawMesh> {
     let needed = &header.elements[..=last];
     let ascii = header.encoding == PlyEncoding::Ascii;
     check_counts(needed, data, ascii, path)?;
+    let n_vertices = header.elements[layout.vertex].count;
+    if n_vertices > u32::MAX as usize {
+        return Err(Error::Unsupported {
+            path: path.to_owned(),
+            what: format!("{n_vertices} vertices (at most 2^32 - 1)"),
+        });
+    }
     match header.encoding {
         PlyEncoding::Ascii => read_elements(
             needed,
@@ -464,7 +465,7 @@ fn read_faces(
         records.read(e, i, &mut rec)?;
         corners.clear();
         for &v in rec.get(layout.corners) {
-            // `n_vertices` fits a u32 (checked in `Layout::new`), so any index below it does.
+            // `n_vertices` fits a u32 (checked in `read`), so any index below it does.
             if !(v >= 0.0 && v < n_vertices as f64) {
                 return Err(format_err(
                     path,

@@ -61,7 +61,6 @@ pub(super) fn read(bytes: &[u8], path: &Path) -> Result<RawMesh> {
         single_index: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &options, |_| {
         // Unreachable: `reduce` removed every `mtllib` line.

@@ -74,12 +74,12 @@ impl<'a> Lines<'a> {
 enum Keyword {
     Off,
     Unsupported(String),
-    NotKeyword,
+    Other,
 }
 
 fn keyword(word: &str) -> Keyword {
     let Some(prefix) = word.strip_suffix("OFF") else {
-        return Keyword::NotKeyword;
+        return Keyword::Other;
     };
     // Any combination of the texture, colour and normal prefixes, in the usual order.
     let rest = prefix.strip_prefix("ST").unwrap_or(prefix);
@@ -88,7 +88,7 @@ fn keyword(word: &str) -> Keyword {
     match rest {
         "" => Keyword::Off,
         "4" | "n" => Keyword::Unsupported(format!("`{word}` (only 3D OFF files are read)")),
-        _ => Keyword::NotKeyword,
+        _ => Keyword::Other,
     }
 }
 

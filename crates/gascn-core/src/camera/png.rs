@@ -172,11 +172,7 @@ fn read_matching_mask(mask_path: &Path, depth_path: &Path, png: &DepthPng) -> Re
 /// The write is atomic: the PNG goes to a temporary file in the same directory which is then
 /// renamed over `path`, so readers never see a half-written file. Fails when a depth does not
 /// fit in 16 bits at this scale (e.g. beyond 65.535 m at 1000/m), on a bad scale, or on I/O.
-pub fn write_depth_png(
-    path: impl AsRef<Path>,
-    image: &DepthImage,
-    depth_scale: f64,
-) -> Result<()> {
+pub fn write_depth_png(path: impl AsRef<Path>, image: &DepthImage, depth_scale: f64) -> Result<()> {
     validate_scale(depth_scale)?;
     let path = path.as_ref();
     let raw = quantise_to_u16(image, depth_scale)?;
@@ -193,9 +189,8 @@ pub fn write_depth_png(
             )
         })?;
     let tmp = temp_path(path);
-    let written = write_png_file(&tmp, &buffer).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-    });
+    let written = write_png_file(&tmp, &buffer)
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
     if written.is_err() {
         // Best effort: the original error is what matters to the caller.
         let _ = std::fs::remove_file(&tmp);
@@ -247,8 +242,5 @@ fn write_png_file(tmp: &Path, buffer: &ImageBuffer<Luma<u16>, Vec<u16>>) -> Resu
             other => Error::format(tmp, "PNG", other.to_string()),
         })?;
     writer.flush().map_err(|e| Error::io(tmp, e))?;
-    writer
-        .get_ref()
-        .sync_all()
-        .map_err(|e| Error::io(tmp, e))
+    writer.get_ref().sync_all().map_err(|e| Error::io(tmp, e))
 }

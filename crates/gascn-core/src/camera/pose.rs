@@ -37,7 +37,10 @@ impl Pose {
         let target = Vector3::from(target);
         let up = Vector3::from(up);
         if !(eye.iter().chain(target.iter()).chain(up.iter())).all(|c| c.is_finite()) {
-            return Err(Error::invalid("look_at", "eye, target and up must be finite"));
+            return Err(Error::invalid(
+                "look_at",
+                "eye, target and up must be finite",
+            ));
         }
         let forward = target - eye;
         let dist = forward.norm();
@@ -81,7 +84,9 @@ impl Pose {
     /// Maps a camera-frame point to the object frame.
     #[must_use]
     pub fn to_object(&self, p_camera: [f64; 3]) -> [f64; 3] {
-        (self.camera_to_object * NPoint3::from(p_camera)).coords.into()
+        (self.camera_to_object * NPoint3::from(p_camera))
+            .coords
+            .into()
     }
 }
 

@@ -25,7 +25,8 @@
 //!   have inconsistent winding, and the z-buffer keeps the nearest surface anyway.
 //!
 //! Parallelism: one render is single-threaded (a 160 × 120 view of a 16k-triangle mesh takes
-//! well under a millisecond); [`scan`](super::scan) renders the views of an object in parallel
+//! about 1.5 ms on one core, 640 × 480 about 5 ms; `benches/camera.rs`), which is too little
+//! work to split into tiles; [`scan`](super::scan) renders the views of an object in parallel
 //! with rayon, and callers batch objects the same way.
 
 use nalgebra::Point3 as NPoint3;
@@ -314,11 +315,7 @@ fn clip_guard_band(poly: Polygon<[f64; 2], 10>) -> Polygon<[f64; 2], 10> {
 }
 
 /// Keeps the part of `poly` with `sign · p[axis] ≤ GUARD`.
-fn clip_half_plane(
-    poly: &Polygon<[f64; 2], 10>,
-    axis: usize,
-    sign: f64,
-) -> Polygon<[f64; 2], 10> {
+fn clip_half_plane(poly: &Polygon<[f64; 2], 10>, axis: usize, sign: f64) -> Polygon<[f64; 2], 10> {
     let mut out = Polygon::new();
     let pts = poly.as_slice();
     let inside = |p: &[f64; 2]| sign * p[axis] <= GUARD;

@@ -165,7 +165,10 @@ impl SensorModel {
                 return Err(Error::invalid(name, format!("{x} must be finite and ≥ 0")));
             }
         }
-        for (name, p) in [("dropout", self.dropout), ("edge_dropout", self.edge_dropout)] {
+        for (name, p) in [
+            ("dropout", self.dropout),
+            ("edge_dropout", self.edge_dropout),
+        ] {
             if !(0.0..=1.0).contains(&p) {
                 return Err(Error::invalid(name, format!("{p} is not a probability")));
             }
@@ -278,7 +281,10 @@ impl SensorModel {
             if t as usize >= mesh.len() {
                 return Err(Error::invalid(
                     "mesh",
-                    format!("pixel {i} shows triangle {t} but the mesh has {}", mesh.len()),
+                    format!(
+                        "pixel {i} shows triangle {t} but the mesh has {}",
+                        mesh.len()
+                    ),
                 ));
             }
             let n = Vector3::from(mesh.face_normal(t as usize).map(f64::from));

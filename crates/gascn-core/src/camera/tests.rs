@@ -119,7 +119,10 @@ fn looking_at_origin(eye: [f64; 3]) -> Pose {
 #[test]
 fn default_intrinsics_are_pcn() {
     let k = Intrinsics::default();
-    assert_eq!((k.width, k.height, k.fx, k.fy, k.cx, k.cy), (160, 120, 100.0, 100.0, 80.0, 60.0));
+    assert_eq!(
+        (k.width, k.height, k.fx, k.fy, k.cx, k.cy),
+        (160, 120, 100.0, 100.0, 80.0, 60.0)
+    );
     assert_eq!(Intrinsics::centered(160, 120, 100.0).unwrap(), k);
     let p = k.unproject(12.0, 34.0, 2.5);
     let uv = k.project(p);
@@ -137,7 +140,16 @@ fn bad_intrinsics_are_rejected() {
         (160, 120, 100.0, 100.0, f64::INFINITY, 60.0),
     ] {
         let e = Intrinsics::new(w, h, fx, fy, cx, cy).unwrap_err();
-        assert!(matches!(e, Error::InvalidArgument { name: "intrinsics", .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                Error::InvalidArgument {
+                    name: "intrinsics",
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 }
 
@@ -205,13 +217,20 @@ fn auto_distance_fits_the_sphere_in_the_narrow_field_of_view() {
     let d = auto_distance(1.0, &k, 1.1).unwrap();
     let image = render_depth(&mesh, &k, &looking_at_origin([d, 0.0, 0.0]));
     let (w, h) = (k.width, k.height);
-    let border = (0..w).flat_map(|u| [(u, 0), (u, h - 1)]).chain((0..h).flat_map(|v| [(0, v), (w - 1, v)]));
+    let border = (0..w)
+        .flat_map(|u| [(u, 0), (u, h - 1)])
+        .chain((0..h).flat_map(|v| [(0, v), (w - 1, v)]));
     assert!(border.clone().all(|(u, v)| image.depth_at(u, v).is_none()));
     // Margin 1: the disc reaches the top and bottom rows (within tessellation).
     let d1 = auto_distance(1.0, &k, 1.0).unwrap();
     let image = render_depth(&mesh, &k, &looking_at_origin([d1, 0.0, 0.0]));
-    let rows_hit: Vec<u32> = (0..h).filter(|&v| (0..w).any(|u| image.depth_at(u, v).is_some())).collect();
-    assert!(rows_hit[0] <= 1 && *rows_hit.last().unwrap() >= h - 2, "{rows_hit:?}");
+    let rows_hit: Vec<u32> = (0..h)
+        .filter(|&v| (0..w).any(|u| image.depth_at(u, v).is_some()))
+        .collect();
+    assert!(
+        rows_hit[0] <= 1 && *rows_hit.last().unwrap() >= h - 2,
+        "{rows_hit:?}"
+    );
     assert!(auto_distance(0.0, &k, 1.1).is_err());
     assert!(auto_distance(1.0, &k, 0.5).is_err());
 }
@@ -235,7 +254,10 @@ fn sphere_points_lie_on_the_visible_cap() {
     for p in &cloud.points {
         let p = f64p(*p);
         let rho = norm(p);
-        assert!(rho <= r * (1.0 + 1e-5) && rho >= r * (1.0 - tol), "|p| = {rho}");
+        assert!(
+            rho <= r * (1.0 + 1e-5) && rho >= r * (1.0 - tol),
+            "|p| = {rho}"
+        );
         min_cos = min_cos.min(dot(unit(p), eye_dir));
     }
     // Only the cap visible from the eye (cos > r/d), and all of it up to the limb.
@@ -259,7 +281,10 @@ fn sphere_silhouette_matches_the_analytic_disc() {
     let radius = k.fx * alpha.tan();
     let analytic = std::f64::consts::PI * radius * radius;
     let count = image.valid_count() as f64;
-    assert!((count / analytic - 1.0).abs() < 0.02, "{count} px vs {analytic:.0}");
+    assert!(
+        (count / analytic - 1.0).abs() < 0.02,
+        "{count} px vs {analytic:.0}"
+    );
     // No holes: every pixel centre well inside the disc has a return, none well outside.
     for v in 0..k.height {
         for u in 0..k.width {
@@ -286,10 +311,15 @@ fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     let mut hull: Vec<[f64; 2]> = Vec::new();
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
-            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
         for &p in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
                 hull.pop();
             }
             hull.push(p);
@@ -321,16 +351,21 @@ fn box_points_lie_on_the_faces_facing_the_camera_without_cracks() {
     let cloud = back_project(&image, &k, &pose);
     // Every point is on the +x, +y or +z face (the ones facing this eye).
     for p in &cloud.points {
-        let on_face = (0..3).any(|a| {
-            (p[a] - h[a]).abs() < 1e-4 && (0..3).all(|b| p[b].abs() <= h[b] + 1e-4)
-        });
+        let on_face =
+            (0..3).any(|a| (p[a] - h[a]).abs() < 1e-4 && (0..3).all(|b| p[b].abs() <= h[b] + 1e-4));
         assert!(on_face, "{p:?} is on no visible face");
     }
     // The silhouette is the hull of the projected corners; every pixel centre inside it has
     // a return (the shared edges inside faces and between faces leave no cracks).
     let to_cam = pose.object_to_camera();
     let corners = (0..8).map(|i| {
-        let c = [0, 1, 2].map(|d| if i >> d & 1 == 1 { f64::from(h[d]) } else { -f64::from(h[d]) });
+        let c = [0, 1, 2].map(|d| {
+            if i >> d & 1 == 1 {
+                f64::from(h[d])
+            } else {
+                -f64::from(h[d])
+            }
+        });
         k.project((to_cam * nalgebra::Point3::from(c)).coords.into())
     });
     let hull = convex_hull(corners.collect());
@@ -357,7 +392,12 @@ fn pixel_aligned_grid_has_no_cracks() {
     let k = Intrinsics::default();
     let z = 2.0f32;
     let half = [80.0 * z / 100.0, 60.0 * z / 100.0];
-    let mesh = grid_patch([-half[0], -half[1], z], [2.0 * half[0], 0.0, 0.0], [0.0, 2.0 * half[1], 0.0], 40);
+    let mesh = grid_patch(
+        [-half[0], -half[1], z],
+        [2.0 * half[0], 0.0, 0.0],
+        [0.0, 2.0 * half[1], 0.0],
+        40,
+    );
     let pose = Pose::new(Isometry3::identity());
     let image = render_depth(&mesh, &k, &pose);
     // The patch spans image x ∈ [0, 160], y ∈ [0, 120]: every pixel centre is covered.
@@ -422,11 +462,20 @@ fn back_projected_render_of_a_tilted_plane_matches_the_plane() {
     // The plane n · p = 0.1 with a large square patch on it, seen obliquely.
     let n = unit([0.2, -0.3, 1.0]);
     let a = unit([1.0, 0.0, -0.2]);
-    let b = [n[1] * a[2] - n[2] * a[1], n[2] * a[0] - n[0] * a[2], n[0] * a[1] - n[1] * a[0]];
+    let b = [
+        n[1] * a[2] - n[2] * a[1],
+        n[2] * a[0] - n[0] * a[2],
+        n[0] * a[1] - n[1] * a[0],
+    ];
     let c = n.map(|x| 0.1 * x);
     let s = 10.0;
     let origin = [0, 1, 2].map(|d| (c[d] - s * a[d] - s * b[d]) as f32);
-    let mesh = grid_patch(origin, a.map(|x| (2.0 * s * x) as f32), b.map(|x| (2.0 * s * x) as f32), 3);
+    let mesh = grid_patch(
+        origin,
+        a.map(|x| (2.0 * s * x) as f32),
+        b.map(|x| (2.0 * s * x) as f32),
+        3,
+    );
     let k = Intrinsics::default();
     let pose = Pose::look_at([0.5, 0.4, 2.0], [0.0, 0.1, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let image = render_depth(&mesh, &k, &pose);
@@ -489,7 +538,16 @@ fn mask_png_selects_pixels_and_must_match_the_depth_size() {
     let small = dir.path().join("small.png");
     image::GrayImage::new(4, 6).save(&small).unwrap();
     let e = depth_png_to_cloud(&depth_path, &k, 1000.0, Some(&small)).unwrap_err();
-    assert!(matches!(e, Error::InvalidArgument { name: "mask_path", .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            Error::InvalidArgument {
+                name: "mask_path",
+                ..
+            }
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("small.png"));
     // Intrinsics for another size.
     let e = depth_png_to_cloud(&depth_path, &Intrinsics::default(), 1000.0, None).unwrap_err();
@@ -502,24 +560,36 @@ fn png_errors_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("missing.png");
     let e = read_depth_png(&missing).unwrap_err();
-    assert!(matches!(&e, Error::Io { path, .. } if path == &missing), "{e}");
+    assert!(
+        matches!(&e, Error::Io { path, .. } if path == &missing),
+        "{e}"
+    );
     let e = depth_png_to_cloud(&missing, &Intrinsics::default(), 1000.0, None).unwrap_err();
     assert!(matches!(e, Error::Io { .. }), "{e}");
 
     let eight = dir.path().join("eight.png");
     image::GrayImage::new(4, 4).save(&eight).unwrap();
     let e = read_depth_png(&eight).unwrap_err();
-    assert!(matches!(&e, Error::Unsupported { path, .. } if path == &eight), "{e}");
+    assert!(
+        matches!(&e, Error::Unsupported { path, .. } if path == &eight),
+        "{e}"
+    );
 
     let rgb = dir.path().join("rgb.png");
     image::RgbImage::new(4, 4).save(&rgb).unwrap();
     let e = read_depth_png(&rgb).unwrap_err();
-    assert!(matches!(&e, Error::Unsupported { path, .. } if path == &rgb), "{e}");
+    assert!(
+        matches!(&e, Error::Unsupported { path, .. } if path == &rgb),
+        "{e}"
+    );
 
     let junk = dir.path().join("junk.png");
     std::fs::write(&junk, b"\x89PNG\r\n\x1a\nnot really").unwrap();
     let e = read_depth_png(&junk).unwrap_err();
-    assert!(matches!(&e, Error::Format { path, .. } if path == &junk), "{e}");
+    assert!(
+        matches!(&e, Error::Format { path, .. } if path == &junk),
+        "{e}"
+    );
     let e = read_mask_png(&missing).unwrap_err();
     assert!(matches!(e, Error::Io { .. }), "{e}");
 }
@@ -540,13 +610,19 @@ fn vga() -> Intrinsics {
 fn noise_presets_parse() {
     assert_eq!("off".parse::<NoisePreset>().unwrap(), NoisePreset::Off);
     assert_eq!(NoisePreset::parse("Light").unwrap(), NoisePreset::Light);
-    assert_eq!(NoisePreset::parse("realistic").unwrap(), NoisePreset::Realistic);
+    assert_eq!(
+        NoisePreset::parse("realistic").unwrap(),
+        NoisePreset::Realistic
+    );
     assert!(NoisePreset::parse("heavy").is_err());
     for p in [NoisePreset::Off, NoisePreset::Light, NoisePreset::Realistic] {
         SensorModel::preset(p).validate().unwrap();
     }
     assert!(SensorModel::preset(NoisePreset::Off).is_off());
-    let bad = SensorModel { dropout: 1.5, ..SensorModel::default() };
+    let bad = SensorModel {
+        dropout: 1.5,
+        ..SensorModel::default()
+    };
     assert!(bad.validate().is_err());
 }
 
@@ -557,7 +633,9 @@ fn off_preset_gives_the_exact_render() {
     let pose = looking_at_origin([2.0, 1.0, 2.0]);
     let clean = render_depth(&mesh, &k, &pose);
     let mut image = clean.clone();
-    SensorModel::preset(NoisePreset::Off).apply(&mut image, &mesh, &k, &pose, 5).unwrap();
+    SensorModel::preset(NoisePreset::Off)
+        .apply(&mut image, &mesh, &k, &pose, 5)
+        .unwrap();
     assert_eq!(image, clean);
 }
 
@@ -596,7 +674,10 @@ fn realistic_noise_grows_with_the_square_of_depth() {
 
 #[test]
 fn dropout_fraction_matches_the_probability() {
-    let model = SensorModel { dropout: 0.1, ..SensorModel::default() };
+    let model = SensorModel {
+        dropout: 0.1,
+        ..SensorModel::default()
+    };
     let (mesh, k) = (wall(1.0), vga());
     let pose = Pose::new(Isometry3::identity());
     let mut image = render_depth(&mesh, &k, &pose);
@@ -616,11 +697,17 @@ fn dropout_fraction_matches_the_probability() {
 fn grazing_surfaces_are_dropped() {
     let k = Intrinsics::default();
     let pose = Pose::new(Isometry3::identity());
-    let model = SensorModel { grazing_angle_deg: 75.0, ..SensorModel::default() };
+    let model = SensorModel {
+        grazing_angle_deg: 75.0,
+        ..SensorModel::default()
+    };
     // A plane through (0, 0, 2) tilted by `deg` about the camera's x axis.
     let tilted = |deg: f64| {
         let t = deg.to_radians();
-        let (a, b) = ([40.0f32, 0.0, 0.0], [0.0, (40.0 * t.cos()) as f32, (40.0 * t.sin()) as f32]);
+        let (a, b) = (
+            [40.0f32, 0.0, 0.0],
+            [0.0, (40.0 * t.cos()) as f32, (40.0 * t.sin()) as f32],
+        );
         let origin = [0, 1, 2].map(|d| [0.0, 0.0, 2.0][d] - 0.5 * (a[d] + b[d]));
         grid_patch(origin, a, b, 2)
     };
@@ -650,7 +737,10 @@ fn grazing_surfaces_are_dropped() {
             }
         }
     }
-    assert!(dropped > 1000 && kept > 1000, "{dropped} dropped, {kept} kept");
+    assert!(
+        dropped > 1000 && kept > 1000,
+        "{dropped} dropped, {kept} kept"
+    );
     let gentle = tilted(20.0);
     let mut image2 = render_depth(&gentle, &k, &pose);
     let before = image2.valid_count();
@@ -665,7 +755,10 @@ fn edge_dropout_removes_silhouette_pixels_only() {
     let pose = looking_at_origin([0.0, 3.0, 0.0]);
     let clean = render_depth(&mesh, &k, &pose);
     let mut image = clean.clone();
-    let model = SensorModel { edge_dropout: 1.0, ..SensorModel::default() };
+    let model = SensorModel {
+        edge_dropout: 1.0,
+        ..SensorModel::default()
+    };
     model.apply(&mut image, &mesh, &k, &pose, 0).unwrap();
     let lost = clean.valid_count() - image.valid_count();
     // About the disc's perimeter (2π · 35.4 ≈ 222 px, up to twice that on a pixel grid).
@@ -712,7 +805,10 @@ fn scan_is_deterministic_and_independent_of_threads() {
         ..ScanConfig::default()
     };
     let a = scan(&mesh, &config).unwrap();
-    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let single = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let b = single.install(|| scan(&mesh, &config).unwrap());
     assert_eq!(a, b);
     assert_eq!(a.len(), 8);
@@ -731,7 +827,12 @@ fn scan_is_deterministic_and_independent_of_threads() {
 #[test]
 fn scan_off_equals_render_and_back_project() {
     let mesh = aa_box([0.3, 0.2, 0.1], 2);
-    let config = ScanConfig { views: 3, seed: 1, distance: Some(1.5), ..ScanConfig::default() };
+    let config = ScanConfig {
+        views: 3,
+        seed: 1,
+        distance: Some(1.5),
+        ..ScanConfig::default()
+    };
     let views = scan(&mesh, &config).unwrap();
     let poses = random_poses(3, 1.5, 1).unwrap();
     for (view, pose) in views.iter().zip(&poses) {
@@ -744,9 +845,33 @@ fn scan_off_equals_render_and_back_project() {
 #[test]
 fn scan_rejects_bad_configs() {
     let mesh = sphere(1.0);
-    assert!(scan(&mesh, &ScanConfig { views: 0, ..ScanConfig::default() }).is_err());
+    assert!(scan(
+        &mesh,
+        &ScanConfig {
+            views: 0,
+            ..ScanConfig::default()
+        }
+    )
+    .is_err());
     assert!(scan(&TriMesh::default(), &ScanConfig::default()).is_err());
-    assert!(scan(&mesh, &ScanConfig { distance: Some(-1.0), ..ScanConfig::default() }).is_err());
-    let bad_k = Intrinsics { fx: 0.0, ..Intrinsics::default() };
-    assert!(scan(&mesh, &ScanConfig { intrinsics: bad_k, ..ScanConfig::default() }).is_err());
+    assert!(scan(
+        &mesh,
+        &ScanConfig {
+            distance: Some(-1.0),
+            ..ScanConfig::default()
+        }
+    )
+    .is_err());
+    let bad_k = Intrinsics {
+        fx: 0.0,
+        ..Intrinsics::default()
+    };
+    assert!(scan(
+        &mesh,
+        &ScanConfig {
+            intrinsics: bad_k,
+            ..ScanConfig::default()
+        }
+    )
+    .is_err());
 }

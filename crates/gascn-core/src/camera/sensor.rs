@@ -199,7 +199,8 @@ impl SensorModel {
     /// order). Dropped pixels get depth 0 and [`DepthImage::NO_TRIANGLE`]; a pixel whose noisy
     /// depth falls to ≤ 0 is dropped too. The pose is needed to turn face normals into the
     /// camera frame for the grazing-angle test. Fails on invalid parameters, when the image
-    /// size differs from the intrinsics', or when a pixel names a triangle `mesh` lacks.
+    /// size or its buffers' lengths differ from the intrinsics', or when a pixel names a
+    /// triangle `mesh` lacks.
     pub fn apply(
         &self,
         image: &mut DepthImage,
@@ -216,6 +217,17 @@ impl SensorModel {
                 format!(
                     "{}x{} image for {}x{} intrinsics",
                     image.width, image.height, intrinsics.width, intrinsics.height
+                ),
+            ));
+        }
+        let n = intrinsics.pixel_count();
+        if image.depth.len() != n || image.triangle.len() != n {
+            return Err(Error::invalid(
+                "image",
+                format!(
+                    "{} depths and {} triangle ids for {n} pixels",
+                    image.depth.len(),
+                    image.triangle.len()
                 ),
             ));
         }

@@ -619,6 +619,18 @@ fn noise_presets_parse() {
         SensorModel::preset(p).validate().unwrap();
     }
     assert!(SensorModel::preset(NoisePreset::Off).is_off());
+    let k = Intrinsics::default();
+    let pose = Pose::new(Isometry3::identity());
+    let mut short = DepthImage::empty(160, 120);
+    short.triangle.pop();
+    let realistic = SensorModel::preset(NoisePreset::Realistic);
+    assert!(realistic
+        .apply(&mut short, &wall(1.0), &k, &pose, 0)
+        .is_err());
+    let mut other_size = DepthImage::empty(16, 12);
+    assert!(realistic
+        .apply(&mut other_size, &wall(1.0), &k, &pose, 0)
+        .is_err());
     let bad = SensorModel {
         dropout: 1.5,
         ..SensorModel::default()

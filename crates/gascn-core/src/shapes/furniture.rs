@@ -107,7 +107,7 @@ pub(crate) fn table(rng: &mut ChaCha8Rng) -> TriMesh {
         (0.5 * w, 0.5 * d)
     };
     let mut mesh = if round {
-        cylinder_between([0.0, 0.0, under], [0.0, 0.0, height], half_w, half_w, 64)
+        round_top(half_w, under, height)
     } else {
         rounded_box_between(
             [-half_w, -half_d, under],
@@ -156,6 +156,26 @@ pub(crate) fn table(rng: &mut ChaCha8Rng) -> TriMesh {
         mesh.append(&board([-x, -y, z], [x, y, z + 0.8 * thick]));
     }
     mesh
+}
+
+/// A round table top of radius `r` from `z0` to `z1` with rounded edges.
+fn round_top(r: f32, z0: f32, z1: f32) -> TriMesh {
+    const TOP_SEGMENTS: usize = 96;
+    let e = 0.3 * (z1 - z0);
+    let mut p = Profile::new();
+    p.push(0.0, z0);
+    p.push(r - e, z0);
+    p.curve(4, |t| {
+        let a = t * FRAC_PI_2;
+        [r - e + e * a.sin(), z0 + e - e * a.cos()]
+    });
+    p.push(r, z1 - e);
+    p.curve(4, |t| {
+        let a = t * FRAC_PI_2;
+        [r - e + e * a.cos(), z1 - e + e * a.sin()]
+    });
+    p.push(0.0, z1);
+    revolve(&p.points, TOP_SEGMENTS, false)
 }
 
 /// A central column from a foot (disc or 4 spokes) up to `under`.

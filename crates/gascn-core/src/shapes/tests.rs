@@ -180,25 +180,29 @@ fn open_vessels_have_an_inside() {
         for seed in SEEDS {
             let m = generate(c, seed);
             let h = size(&m)[2];
+            // The vessel's axis: the centre of its bottom disc (the mug handle shifts the box).
+            let base: Vec<_> = m.vertices.iter().filter(|p| p[2] < 1e-6).collect();
+            let axis = [0, 1].map(|d| base.iter().map(|p| p[d]).sum::<f32>() / base.len() as f32);
             // Triangles in the top fifth whose normal points toward the z axis: the inner wall.
             let inward = (0..m.len())
                 .filter(|&i| {
                     let [a, b, cc] = m.corners(i);
                     let centre = [0, 1, 2].map(|d| (a[d] + b[d] + cc[d]) / 3.0);
-                    let radial = normalize([centre[0], centre[1], 0.0]);
+                    let radial = normalize([centre[0] - axis[0], centre[1] - axis[1], 0.0]);
                     let n = m.face_normal(i);
                     centre[2] > 0.8 * h && dot(n, radial) < -0.5
                 })
                 .count();
             assert!(inward > 20, "{c} seed {seed}: {inward} inner-wall triangles near the rim");
-            // And an inner floor facing up above the base.
+            // And an inner floor: up-facing triangles around a pole on the axis above the base.
+            let (lo, hi) = m.bounds().expect("vertices");
             let floor = (0..m.len())
                 .filter(|&i| {
-                    let [a, b, cc] = m.corners(i);
-                    let z = (a[2] + b[2] + cc[2]) / 3.0;
-                    let r = ((a[0] + b[0] + cc[0]).powi(2) + (a[1] + b[1] + cc[1]).powi(2)).sqrt()
-                        / 3.0;
-                    m.face_normal(i)[2] > 0.9 && z > 0.001 && z < 0.3 * h && r < 0.02
+                    let on_axis_above_base = m.corners(i).iter().any(|p| {
+                        let r = (p[0] - axis[0]).hypot(p[1] - axis[1]);
+                        r < 0.03 * (hi[0] - lo[0]) && p[2] > 0.001 && p[2] < 0.3 * h
+                    });
+                    m.face_normal(i)[2] > 0.9 && on_axis_above_base
                 })
                 .count();
             assert!(floor > 0, "{c} seed {seed}: no inner floor");
@@ -260,10 +264,11 @@ fn primitives_are_closed_and_outward() {
 
     let b = rounded_box([0.5, 0.3, 0.2], 0.05, 3, [6, 4, 3]);
     assert_watertight(&b, "rounded box");
-    assert!(signed_volume(&b) > 0.9 * 0.048 && signed_volume(&b) < 0.048);
+    let full = 1.0 * 0.6 * 0.4;
+    assert!(signed_volume(&b) > 0.97 * full && signed_volume(&b) < full);
     let sharp = rounded_box([0.5, 0.3, 0.2], 0.0, 3, [2, 2, 2]);
     assert_watertight(&sharp, "sharp box");
-    assert!((signed_volume(&sharp) - 0.048).abs() < 1e-6);
+    assert!((signed_volume(&sharp) - full).abs() < 1e-6);
 
     let tube = sweep_tube(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [1.0, 1.0, 1.0], [0.0, 2.0, 1.0]], 0.1, 12);
     assert_watertight(&tube, "tube");
@@ -298,6 +303,28 @@ fn superellipsoid_radius_matches_axes() {
         for e in [0.5, 1.0, 1.5] {
             assert!((superellipsoid_radius(d, r, e, e) - want).abs() < 1e-5);
         }
+    }
+}
+
+/// Prints triangle counts and sizes per category (`-- --ignored --nocapture`).
+#[test]
+#[ignore = "report for tuning"]
+fn report_stats() {
+    for c in Category::ALL {
+        let meshes: Vec<TriMesh> = (0..20).map(|s| generate(c, s)).collect();
+        let tris: Vec<usize> = meshes.iter().map(TriMesh::len).collect();
+        let h: Vec<f32> = meshes.iter().map(|m| size(m)[2]).collect();
+        let w: Vec<f32> = meshes.iter().map(|m| size(m)[0].max(size(m)[1])).collect();
+        let range = |v: &[f32]| {
+            (v.iter().copied().fold(f32::MAX, f32::min), v.iter().copied().fold(f32::MIN, f32::max))
+        };
+        println!(
+            "{c:8} tris {:5}..{:5}  height {:.3?}  width {:.3?}",
+            tris.iter().min().unwrap_or(&0),
+            tris.iter().max().unwrap_or(&0),
+            range(&h),
+            range(&w)
+        );
     }
 }
 

@@ -51,7 +51,10 @@ fn leg(style: LegStyle, top: Point3, t: f32, splay: [f32; 2]) -> TriMesh {
     match style {
         LegStyle::Square => {
             let h = 0.5 * t;
-            let mut m = board([top[0] - h, top[1] - h, 0.0], [top[0] + h, top[1] + h, height]);
+            let mut m = board(
+                [top[0] - h, top[1] - h, 0.0],
+                [top[0] + h, top[1] + h, height],
+            );
             m.map_vertices(|[x, y, z]| {
                 let w = 1.0 - z / height;
                 [x + w * splay[0], y + w * splay[1], z]
@@ -183,7 +186,13 @@ fn pedestal(rng: &mut ChaCha8Rng, mesh: &mut TriMesh, under: f32, half: f32) {
     let r = table::PEDESTAL_RADIUS.sample(rng);
     let foot = half * table::FOOT_FRACTION.sample(rng);
     let foot_h = 0.03;
-    mesh.append(&cylinder_between([0.0, 0.0, foot_h - 0.005], [0.0, 0.0, under], r, 0.8 * r, 32));
+    mesh.append(&cylinder_between(
+        [0.0, 0.0, foot_h - 0.005],
+        [0.0, 0.0, under],
+        r,
+        0.8 * r,
+        32,
+    ));
     if rng.random_bool(0.5) {
         let mut p = Profile::new();
         p.push(0.0, 0.0);
@@ -231,17 +240,14 @@ mod chair {
 pub(crate) fn chair(rng: &mut ChaCha8Rng) -> TriMesh {
     use chair as c;
     let seat_h = c::SEAT_HEIGHT.sample(rng);
-    let (hw, hd) = (0.5 * c::SEAT_WIDTH.sample(rng), 0.5 * c::SEAT_DEPTH.sample(rng));
+    let (hw, hd) = (
+        0.5 * c::SEAT_WIDTH.sample(rng),
+        0.5 * c::SEAT_DEPTH.sample(rng),
+    );
     let seat_t = c::SEAT_THICKNESS.sample(rng);
     let under = seat_h - seat_t;
     let leg_t = c::LEG_THICKNESS.sample(rng);
-    let mut mesh = rounded_box_between(
-        [-hw, -hd, under],
-        [hw, hd, seat_h],
-        0.35 * seat_t,
-        2,
-        CELL,
-    );
+    let mut mesh = rounded_box_between([-hw, -hd, under], [hw, hd, seat_h], 0.35 * seat_t, 2, CELL);
     let swivel = rng.random_bool(c::SWIVEL_PROBABILITY);
     if swivel {
         star_base(rng, &mut mesh, under);
@@ -265,7 +271,10 @@ pub(crate) fn chair(rng: &mut ChaCha8Rng) -> TriMesh {
     let posts = |m: &mut TriMesh| {
         for sx in [-1.0, 1.0] {
             let x = sx * (hw - 0.5 * post);
-            m.append(&board([x - 0.5 * post, y0, seat_h - 0.01], [x + 0.5 * post, y1, top]));
+            m.append(&board(
+                [x - 0.5 * post, y0, seat_h - 0.01],
+                [x + 0.5 * post, y1, top],
+            ));
         }
     };
     match pick(rng, 3) {
@@ -317,8 +326,14 @@ pub(crate) fn chair(rng: &mut ChaCha8Rng) -> TriMesh {
         for sx in [-1.0, 1.0] {
             let x = sx * (hw - 0.5 * w);
             let front = -hd + 0.06;
-            mesh.append(&board([x - 0.4 * w, front - 0.015, seat_h - 0.01], [x + 0.4 * w, front + 0.015, arm_z]));
-            mesh.append(&board([x - 0.5 * w, -hd, arm_z], [x + 0.5 * w, y0, arm_z + 0.025]));
+            mesh.append(&board(
+                [x - 0.4 * w, front - 0.015, seat_h - 0.01],
+                [x + 0.4 * w, front + 0.015, arm_z],
+            ));
+            mesh.append(&board(
+                [x - 0.5 * w, -hd, arm_z],
+                [x + 0.5 * w, y0, arm_z + 0.025],
+            ));
         }
     }
     mesh
@@ -330,7 +345,13 @@ fn star_base(rng: &mut ChaCha8Rng, mesh: &mut TriMesh, under: f32) {
     let reach = chair::STAR_RADIUS.sample(rng);
     let caster = 0.025;
     let hub_z = 2.0 * caster + 0.02;
-    mesh.append(&cylinder_between([0.0, 0.0, hub_z], [0.0, 0.0, under], 0.025, 0.025, ROUND_SEGMENTS));
+    mesh.append(&cylinder_between(
+        [0.0, 0.0, hub_z],
+        [0.0, 0.0, under],
+        0.025,
+        0.025,
+        ROUND_SEGMENTS,
+    ));
     mesh.append(&cylinder_between(
         [0.0, 0.0, hub_z - 0.025],
         [0.0, 0.0, hub_z + 0.05],
@@ -399,11 +420,21 @@ fn shade(narrow: f32, wide: f32, height: f32, wall: f32, dome: bool) -> TriMesh 
 pub(crate) fn lamp(rng: &mut ChaCha8Rng) -> TriMesh {
     use lamp as l;
     let floor = rng.random_bool(l::FLOOR_PROBABILITY);
-    let height = if floor { l::FLOOR_HEIGHT.sample(rng) } else { l::DESK_HEIGHT.sample(rng) };
+    let height = if floor {
+        l::FLOOR_HEIGHT.sample(rng)
+    } else {
+        l::DESK_HEIGHT.sample(rng)
+    };
     let base_r = l::BASE_RADIUS.sample(rng) * if floor { 1.4 } else { 1.0 };
     let base_h = l::BASE_HEIGHT.sample(rng);
     let mut mesh = if rng.random_bool(l::SQUARE_BASE_PROBABILITY) {
-        rounded_box_between([-base_r, -base_r, 0.0], [base_r, base_r, base_h], 0.3 * base_h, 2, 0.03)
+        rounded_box_between(
+            [-base_r, -base_r, 0.0],
+            [base_r, base_r, base_h],
+            0.3 * base_h,
+            2,
+            0.03,
+        )
     } else {
         let mut p = Profile::new();
         p.push(0.0, 0.0);
@@ -411,7 +442,10 @@ pub(crate) fn lamp(rng: &mut ChaCha8Rng) -> TriMesh {
         p.push(base_r, 0.4 * base_h);
         p.curve(6, |t| {
             let a = t * FRAC_PI_2;
-            [base_r * (1.0 - 0.7 * a.sin()), 0.4 * base_h + 0.6 * base_h * a.sin()]
+            [
+                base_r * (1.0 - 0.7 * a.sin()),
+                0.4 * base_h + 0.6 * base_h * a.sin(),
+            ]
         });
         p.push(0.0, base_h);
         revolve(&p.points, 48, false)
@@ -438,10 +472,22 @@ pub(crate) fn lamp(rng: &mut ChaCha8Rng) -> TriMesh {
         let end = path[path.len() - 1];
         (end, [angle.sin(), 0.0, angle.cos()])
     } else {
-        mesh.append(&cylinder_between([0.0, 0.0, 0.5 * base_h], [0.0, 0.0, height], pole_r, pole_r, 16));
+        mesh.append(&cylinder_between(
+            [0.0, 0.0, 0.5 * base_h],
+            [0.0, 0.0, height],
+            pole_r,
+            pole_r,
+            16,
+        ));
         ([0.0, 0.0, height + 0.01], [0.0, 0.0, -1.0])
     };
-    let mut s = shade(narrow, wide, shade_h, l::SHADE_WALL, bent || rng.random_bool(0.3));
+    let mut s = shade(
+        narrow,
+        wide,
+        shade_h,
+        l::SHADE_WALL,
+        bent || rng.random_bool(0.3),
+    );
     align_z(&mut s, anchor, dir);
     mesh.append(&s);
     let mut bulb = unit_sphere(12, 16);
@@ -491,7 +537,11 @@ pub(crate) fn sofa(rng: &mut ChaCha8Rng) -> TriMesh {
     let leg_h = if leg_h < s::MIN_LEG { 0.0 } else { leg_h };
     let round = s::ROUNDING.sample(rng);
     let soft = |min: Point3, max: Point3| rounded_box_between(min, max, round, 2, s::CELL);
-    let arm_w = if rng.random_bool(s::ARMLESS_PROBABILITY) { 0.0 } else { s::ARM_WIDTH.sample(rng) };
+    let arm_w = if rng.random_bool(s::ARMLESS_PROBABILITY) {
+        0.0
+    } else {
+        s::ARM_WIDTH.sample(rng)
+    };
     let inner = hw - arm_w;
     let base_top = seat_h - cushion_t;
     let mut mesh = soft([-inner, -hd, leg_h], [inner, hd - back_t + 0.01, base_top]);
@@ -515,9 +565,15 @@ pub(crate) fn sofa(rng: &mut ChaCha8Rng) -> TriMesh {
     for k in 0..n {
         let x0 = -inner + 2.0 * inner * k as f32 / n as f32 + gap;
         let x1 = -inner + 2.0 * inner * (k + 1) as f32 / n as f32 - gap;
-        mesh.append(&soft([x0, front - 0.02, base_top - 0.005], [x1, rear, seat_h]));
+        mesh.append(&soft(
+            [x0, front - 0.02, base_top - 0.005],
+            [x1, rear, seat_h],
+        ));
         if back_cushion > 0.0 {
-            let mut c = soft([x0, rear, seat_h - 0.01], [x1, hd - back_t + 0.02, back_top - 0.03]);
+            let mut c = soft(
+                [x0, rear, seat_h - 0.01],
+                [x1, hd - back_t + 0.02, back_top - 0.03],
+            );
             rotate_x(&mut c, [0.0, hd - back_t, seat_h], -0.12);
             mesh.append(&c);
         }
@@ -527,7 +583,13 @@ pub(crate) fn sofa(rng: &mut ChaCha8Rng) -> TriMesh {
         let (x, y) = (hw - 0.06, hd - 0.06);
         for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
             let top = [sx * x, sy * y, leg_h + 0.01];
-            mesh.append(&cylinder_between([top[0], top[1], 0.0], top, 0.7 * r, r, 16));
+            mesh.append(&cylinder_between(
+                [top[0], top[1], 0.0],
+                top,
+                0.7 * r,
+                r,
+                16,
+            ));
         }
     }
     mesh
@@ -566,27 +628,47 @@ pub(crate) fn cabinet(rng: &mut ChaCha8Rng) -> TriMesh {
     let (hw, hd) = (0.5 * w, 0.5 * d);
     let plinth = c::PLINTH.sample(rng);
     let plinth = if plinth < c::MIN_PLINTH { 0.0 } else { plinth };
-    let top_t = if rng.random_bool(c::TOP_PROBABILITY) { c::TOP_THICKNESS.sample(rng) } else { 0.0 };
+    let top_t = if rng.random_bool(c::TOP_PROBABILITY) {
+        c::TOP_THICKNESS.sample(rng)
+    } else {
+        0.0
+    };
     let body_top = h - top_t;
     let mut mesh = board([-hw, -hd, plinth], [hw, hd, body_top]);
     if plinth > 0.0 {
         let inset = c::PLINTH_INSET.sample(rng);
-        mesh.append(&board([-hw + inset, -hd + inset, 0.0], [hw - inset, hd - inset, plinth + 0.005]));
+        mesh.append(&board(
+            [-hw + inset, -hd + inset, 0.0],
+            [hw - inset, hd - inset, plinth + 0.005],
+        ));
     }
     if top_t > 0.0 {
         let o = c::TOP_OVERHANG.sample(rng);
-        mesh.append(&board([-hw - o, -hd - o, body_top - 0.002], [hw + o, hd + o, h]));
+        mesh.append(&board(
+            [-hw - o, -hd - o, body_top - 0.002],
+            [hw + o, hd + o, h],
+        ));
     }
     // Fronts: (x0, x1, z0, z1, is_drawer, hinge_on_left)
     let mut fronts: Vec<([f32; 4], bool, bool)> = Vec::new();
     let (z_lo, z_hi) = (plinth, body_top);
-    let columns = if w > 0.6 && rng.random_bool(0.7) { 2 } else { 1 };
+    let columns = if w > 0.6 && rng.random_bool(0.7) {
+        2
+    } else {
+        1
+    };
     let doors = |fronts: &mut Vec<([f32; 4], bool, bool)>, z0: f32, z1: f32| {
         let rows = if z1 - z0 > c::TALL { 2 } else { 1 };
         for row in 0..rows {
-            let (a, b) = (z0 + (z1 - z0) * row as f32 / rows as f32, z0 + (z1 - z0) * (row + 1) as f32 / rows as f32);
+            let (a, b) = (
+                z0 + (z1 - z0) * row as f32 / rows as f32,
+                z0 + (z1 - z0) * (row + 1) as f32 / rows as f32,
+            );
             for col in 0..columns {
-                let (x0, x1) = (-hw + w * col as f32 / columns as f32, -hw + w * (col + 1) as f32 / columns as f32);
+                let (x0, x1) = (
+                    -hw + w * col as f32 / columns as f32,
+                    -hw + w * (col + 1) as f32 / columns as f32,
+                );
                 fronts.push(([x0, x1, a, b], false, col == 0));
             }
         }
@@ -615,7 +697,10 @@ pub(crate) fn cabinet(rng: &mut ChaCha8Rng) -> TriMesh {
     let y_face = -hd - c::FRONT_THICKNESS;
     let g = c::FRONT_GAP;
     for ([x0, x1, z0, z1], drawer, left) in fronts {
-        mesh.append(&board([x0 + g, y_face, z0 + g], [x1 - g, -hd + 0.002, z1 - g]));
+        mesh.append(&board(
+            [x0 + g, y_face, z0 + g],
+            [x1 - g, -hd + 0.002, z1 - g],
+        ));
         let (hx, hz) = if drawer {
             (0.5 * (x0 + x1), z1 - 0.5 * (z1 - z0).min(0.2))
         } else {
@@ -636,18 +721,36 @@ fn handle(mesh: &mut TriMesh, style: usize, at: Point3, horizontal: bool) {
         0 => {
             let half = 0.06;
             let (a, b) = if horizontal {
-                ([at[0] - half, at[1] - out, at[2]], [at[0] + half, at[1] - out, at[2]])
+                (
+                    [at[0] - half, at[1] - out, at[2]],
+                    [at[0] + half, at[1] - out, at[2]],
+                )
             } else {
-                ([at[0], at[1] - out, at[2] - half], [at[0], at[1] - out, at[2] + half])
+                (
+                    [at[0], at[1] - out, at[2] - half],
+                    [at[0], at[1] - out, at[2] + half],
+                )
             };
             mesh.append(&cylinder_between(a, b, 0.006, 0.006, 12));
             for e in [a, b] {
                 let base = [e[0], at[1] + 0.002, e[2]];
-                mesh.append(&cylinder_between(base, [e[0], e[1] + 0.002, e[2]], 0.004, 0.004, 8));
+                mesh.append(&cylinder_between(
+                    base,
+                    [e[0], e[1] + 0.002, e[2]],
+                    0.004,
+                    0.004,
+                    8,
+                ));
             }
         }
         1 => {
-            mesh.append(&cylinder_between([at[0], at[1] + 0.002, at[2]], front, 0.006, 0.012, 16));
+            mesh.append(&cylinder_between(
+                [at[0], at[1] + 0.002, at[2]],
+                front,
+                0.006,
+                0.012,
+                16,
+            ));
         }
         _ => {}
     }

@@ -137,7 +137,10 @@ pub(crate) fn jar(rng: &mut ChaCha8Rng) -> TriMesh {
     let top_r = body_r(1.0);
     p.curve(8, |t| {
         let a = t * FRAC_PI_2;
-        [neck_r + (top_r - neck_r) * a.cos(), z_body + (z_neck - z_body) * a.sin()]
+        [
+            neck_r + (top_r - neck_r) * a.cos(),
+            z_body + (z_neck - z_body) * a.sin(),
+        ]
     });
     p.push(neck_r, z_lid);
     cap(&mut p, lid_r, z_lid, height);
@@ -235,7 +238,10 @@ pub(crate) fn cup(rng: &mut ChaCha8Rng) -> TriMesh {
     p.push(bottom - bevel, 0.0);
     p.push(bottom, bevel);
     p.curve(20, |t| {
-        [bottom + (top - bottom) * t.powf(exponent), bevel + t * (height - bevel)]
+        [
+            bottom + (top - bottom) * t.powf(exponent),
+            bevel + t * (height - bevel),
+        ]
     });
     open_vessel(&p.points, wall, floor, BODY_SEGMENTS)
 }
@@ -371,7 +377,11 @@ pub(crate) fn package(rng: &mut ChaCha8Rng) -> TriMesh {
     let r = p::EDGE_RADIUS.sample(rng);
     let band = 3;
     let with_lid = style == 1;
-    let body_top = if with_lid { h - 0.5 * p::LID_HEIGHT.0 } else { h };
+    let body_top = if with_lid {
+        h - 0.5 * p::LID_HEIGHT.0
+    } else {
+        h
+    };
     let mut mesh = rounded_box_between(
         [-0.5 * w, -0.5 * d, 0.0],
         [0.5 * w, 0.5 * d, body_top],
@@ -492,7 +502,11 @@ fn apple(rng: &mut ChaCha8Rng) -> TriMesh {
     for i in 0..=RINGS {
         let phi = PI * i as f32 / RINGS as f32;
         let widen = 1.0 - taper * phi.cos(); // wider toward the top (phi → π)
-        let r = if i == 0 || i == RINGS { 0.0 } else { radius * phi.sin() * widen };
+        let r = if i == 0 || i == RINGS {
+            0.0
+        } else {
+            radius * phi.sin() * widen
+        };
         let z = -radius * phi.cos() + bottom_dimple * bump(phi) - top_dimple * bump(PI - phi);
         p.push(r, z);
     }
@@ -551,7 +565,14 @@ fn lemon(rng: &mut ChaCha8Rng) -> TriMesh {
     let tip = f::LEMON_TIP.sample(rng);
     let noise_amp = 0.5 * f::LOBES.sample(rng);
     let noise = SmoothNoise::random(rng, 4, (1.0, 3.0), noise_amp);
-    let mut mesh = blob([radius * elongation, radius, radius], 1.0, 1.0, &noise, 32, 48);
+    let mut mesh = blob(
+        [radius * elongation, radius, radius],
+        1.0,
+        1.0,
+        &noise,
+        32,
+        48,
+    );
     // Pull out pointed tips at both ends of the long (x) axis.
     let half = radius * elongation;
     mesh.map_vertices(|[x, y, z]| {
@@ -709,7 +730,11 @@ fn spatula(rng: &mut ChaCha8Rng) -> TriMesh {
     ));
     mesh.append(&rounded_box_between(
         [length + neck - 0.005, -0.5 * width, z_blade - 0.5 * thick],
-        [length + neck + blade_len, 0.5 * width, z_blade + 0.5 * thick],
+        [
+            length + neck + blade_len,
+            0.5 * width,
+            z_blade + 0.5 * thick,
+        ],
         0.45 * thick,
         2,
         0.01,

@@ -368,8 +368,7 @@ pub fn rounded_box(half: Point3, radius: f32, band: usize, flat: [usize; 3]) -> 
     let min_half = half[0].min(half[1]).min(half[2]);
     let radius = radius.clamp(0.0, MAX_RADIUS_FRACTION * min_half);
     let band = if radius > 0.0 { band } else { 0 };
-    let coords: [Vec<f32>; 3] =
-        [0, 1, 2].map(|a| box_axis_coords(half[a], radius, band, flat[a]));
+    let coords: [Vec<f32>; 3] = [0, 1, 2].map(|a| box_axis_coords(half[a], radius, band, flat[a]));
     let core = half.map(|h| h - radius);
     let mut vertices = Vec::new();
     let mut ids: HashMap<[usize; 3], u32> = HashMap::new();
@@ -435,7 +434,13 @@ pub fn steps_for(length: f32, cell: f32, max: usize) -> usize {
 /// A rounded box spanning the axis-aligned corners `min`..`max`, grid cells about `cell`
 /// metres, `band` steps across each rounded edge.
 #[must_use]
-pub fn rounded_box_between(min: Point3, max: Point3, radius: f32, band: usize, cell: f32) -> TriMesh {
+pub fn rounded_box_between(
+    min: Point3,
+    max: Point3,
+    radius: f32,
+    band: usize,
+    cell: f32,
+) -> TriMesh {
     const MAX_FLAT_STEPS: usize = 24;
     let half = [0, 1, 2].map(|a| 0.5 * (max[a] - min[a]));
     let flat = half.map(|h| steps_for(2.0 * h, cell, MAX_FLAT_STEPS));
@@ -488,7 +493,10 @@ pub fn blob(
     let mut mesh = unit_sphere(rings, segments);
     mesh.map_vertices(|v| {
         let d = normalize(v);
-        scale(d, superellipsoid_radius(d, radii, e1, e2) * (1.0 + noise.eval(d)))
+        scale(
+            d,
+            superellipsoid_radius(d, radii, e1, e2) * (1.0 + noise.eval(d)),
+        )
     });
     mesh
 }

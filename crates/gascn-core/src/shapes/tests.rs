@@ -26,7 +26,10 @@ fn edge_counts(mesh: &TriMesh) -> (HashMap<(u32, u32), usize>, bool) {
 fn assert_watertight(mesh: &TriMesh, what: &str) {
     let (edges, consistent) = edge_counts(mesh);
     let bad = edges.values().filter(|&&c| c != 2).count();
-    assert_eq!(bad, 0, "{what}: {bad} edges not shared by exactly two triangles");
+    assert_eq!(
+        bad, 0,
+        "{what}: {bad} edges not shared by exactly two triangles"
+    );
     assert!(consistent, "{what}: inconsistent winding");
 }
 
@@ -109,7 +112,10 @@ fn every_category_is_valid_placed_sized_and_in_budget() {
         for seed in SEEDS {
             let m = generate(c, seed);
             let what = format!("{c} seed {seed}");
-            assert!(TriMesh::new(m.vertices.clone(), m.triangles.clone()).is_ok(), "{what}");
+            assert!(
+                TriMesh::new(m.vertices.clone(), m.triangles.clone()).is_ok(),
+                "{what}"
+            );
             let mut copy = m.clone();
             assert_eq!(copy.drop_degenerate(), 0, "{what}: degenerate triangles");
             assert!(
@@ -119,7 +125,10 @@ fn every_category_is_valid_placed_sized_and_in_budget() {
             );
             let (lo, hi) = m.bounds().expect("vertices");
             assert!(lo[2].abs() < 1e-6, "{what}: base at z = {}", lo[2]);
-            assert!((lo[0] + hi[0]).abs() < 1e-4 && (lo[1] + hi[1]).abs() < 1e-4, "{what}");
+            assert!(
+                (lo[0] + hi[0]).abs() < 1e-4 && (lo[1] + hi[1]).abs() < 1e-4,
+                "{what}"
+            );
             let [sx, sy, sz] = size(&m);
             let ((h0, h1), (w0, w1)) = plausible(c);
             assert!((h0..=h1).contains(&sz), "{what}: height {sz}");
@@ -152,7 +161,10 @@ fn generation_is_deterministic_and_seeds_differ() {
         assert_ne!(a, b, "{c}: seeds 1 and 2 give the same bounds");
     }
     // Categories with the same seed draw from different streams.
-    assert_ne!(generate(Category::Cup, 5).bounds(), generate(Category::Bowl, 5).bounds());
+    assert_ne!(
+        generate(Category::Cup, 5).bounds(),
+        generate(Category::Bowl, 5).bounds()
+    );
 }
 
 #[test]
@@ -193,7 +205,10 @@ fn open_vessels_have_an_inside() {
                     centre[2] > 0.8 * h && dot(n, radial) < -0.5
                 })
                 .count();
-            assert!(inward > 20, "{c} seed {seed}: {inward} inner-wall triangles near the rim");
+            assert!(
+                inward > 20,
+                "{c} seed {seed}: {inward} inner-wall triangles near the rim"
+            );
             // And an inner floor: up-facing triangles around a pole on the axis above the base.
             let (lo, hi) = m.bounds().expect("vertices");
             let floor = (0..m.len())
@@ -240,11 +255,17 @@ fn names_parse_and_display() {
         assert_eq!(c.to_string(), c.name());
         assert!(!c.description().is_empty());
     }
-    assert_eq!("Cabinet".parse::<Category>().expect("case"), Category::Cabinet);
+    assert_eq!(
+        "Cabinet".parse::<Category>().expect("case"),
+        Category::Cabinet
+    );
     let err = "spaceship".parse::<Category>().expect_err("unknown");
     let msg = err.to_string();
     assert!(msg.contains("spaceship") && msg.contains("bottle") && msg.contains("cabinet"));
-    assert_eq!(Category::household().len() + Category::furniture().len(), 15);
+    assert_eq!(
+        Category::household().len() + Category::furniture().len(),
+        15
+    );
     assert!(Category::furniture().contains(&Category::Sofa));
     assert!(Category::household().contains(&Category::Fruit));
 }
@@ -254,13 +275,19 @@ fn primitives_are_closed_and_outward() {
     let cylinder = revolve(&[[0.0, 0.0], [1.0, 0.0], [1.0, 2.0], [0.0, 2.0]], 64, false);
     assert_watertight(&cylinder, "capped cylinder");
     let v = signed_volume(&cylinder);
-    assert!((v - 2.0 * std::f64::consts::PI).abs() < 0.02, "cylinder volume {v}");
+    assert!(
+        (v - 2.0 * std::f64::consts::PI).abs() < 0.02,
+        "cylinder volume {v}"
+    );
 
     let t = torus(1.0, 0.25, 64, 32);
     assert_watertight(&t, "torus");
     let v = signed_volume(&t);
     let exact = 2.0 * std::f64::consts::PI.powi(2) * 1.0 * 0.25f64.powi(2);
-    assert!((v - exact).abs() < 0.02 * exact, "torus volume {v} vs {exact}");
+    assert!(
+        (v - exact).abs() < 0.02 * exact,
+        "torus volume {v} vs {exact}"
+    );
 
     let b = rounded_box([0.5, 0.3, 0.2], 0.05, 3, [6, 4, 3]);
     assert_watertight(&b, "rounded box");
@@ -270,7 +297,16 @@ fn primitives_are_closed_and_outward() {
     assert_watertight(&sharp, "sharp box");
     assert!((signed_volume(&sharp) - full).abs() < 1e-6);
 
-    let tube = sweep_tube(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [1.0, 1.0, 1.0], [0.0, 2.0, 1.0]], 0.1, 12);
+    let tube = sweep_tube(
+        &[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.5],
+            [1.0, 1.0, 1.0],
+            [0.0, 2.0, 1.0],
+        ],
+        0.1,
+        12,
+    );
     assert_watertight(&tube, "tube");
     assert!(signed_volume(&tube) > 0.0);
 
@@ -283,7 +319,10 @@ fn primitives_are_closed_and_outward() {
     let s = unit_sphere(24, 48);
     assert_watertight(&s, "sphere");
     let v = signed_volume(&s);
-    assert!((v - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.05, "sphere volume {v}");
+    assert!(
+        (v - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.05,
+        "sphere volume {v}"
+    );
 
     let mut p = Profile::new();
     p.push(0.04, 0.0);
@@ -292,14 +331,22 @@ fn primitives_are_closed_and_outward() {
     assert_watertight(&vessel, "open vessel");
     let v = signed_volume(&vessel);
     // Wall volume: well under the solid frustum's, well over zero.
-    let solid = std::f64::consts::PI * 0.1 / 3.0 * (0.04f64.powi(2) + 0.04 * 0.05 + 0.05f64.powi(2));
-    assert!(v > 0.1 * solid && v < 0.5 * solid, "vessel wall volume {v} vs solid {solid}");
+    let solid =
+        std::f64::consts::PI * 0.1 / 3.0 * (0.04f64.powi(2) + 0.04 * 0.05 + 0.05f64.powi(2));
+    assert!(
+        v > 0.1 * solid && v < 0.5 * solid,
+        "vessel wall volume {v} vs solid {solid}"
+    );
 }
 
 #[test]
 fn superellipsoid_radius_matches_axes() {
     let r = [0.3, 0.2, 0.1];
-    for (d, want) in [([1.0, 0.0, 0.0], 0.3), ([0.0, 1.0, 0.0], 0.2), ([0.0, 0.0, 1.0], 0.1)] {
+    for (d, want) in [
+        ([1.0, 0.0, 0.0], 0.3),
+        ([0.0, 1.0, 0.0], 0.2),
+        ([0.0, 0.0, 1.0], 0.1),
+    ] {
         for e in [0.5, 1.0, 1.5] {
             assert!((superellipsoid_radius(d, r, e, e) - want).abs() < 1e-5);
         }
@@ -316,7 +363,10 @@ fn report_stats() {
         let h: Vec<f32> = meshes.iter().map(|m| size(m)[2]).collect();
         let w: Vec<f32> = meshes.iter().map(|m| size(m)[0].max(size(m)[1])).collect();
         let range = |v: &[f32]| {
-            (v.iter().copied().fold(f32::MAX, f32::min), v.iter().copied().fold(f32::MIN, f32::max))
+            (
+                v.iter().copied().fold(f32::MAX, f32::min),
+                v.iter().copied().fold(f32::MIN, f32::max),
+            )
         };
         println!(
             "{c:8} tris {:5}..{:5}  height {:.3?}  width {:.3?}",

@@ -388,7 +388,7 @@ fn dump_off_files() {
     };
     std::fs::create_dir_all(&dir).expect("dump dir");
     for c in Category::ALL {
-        for seed in 0..4 {
+        for seed in 0..8 {
             let m = generate(c, seed);
             let mut s = format!("OFF\n{} {} 0\n", m.vertices.len(), m.len());
             for v in &m.vertices {

@@ -351,3 +351,21 @@ fn discontinuities(image: &DepthImage, threshold: f64) -> Vec<bool> {
     }
     out
 }
+
+impl NoisePreset {
+    /// The preset's name as [`NoisePreset::parse`] takes it: `off`, `light`, `realistic`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            NoisePreset::Off => "off",
+            NoisePreset::Light => "light",
+            NoisePreset::Realistic => "realistic",
+        }
+    }
+}
+
+impl std::fmt::Display for NoisePreset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

@@ -11,6 +11,7 @@
 pub mod frame;
 pub mod layout;
 pub mod loader;
+pub mod make;
 pub mod reader;
 
 pub use frame::{FrameMode, Normalization, UpAxis};

@@ -1,0 +1,235 @@
+//! End-to-end tests of the data commands: `make-dataset`, `scan`, `depth-to-cloud`, `render`.
+
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use gascn_core::data::{Dataset, Loader, LoaderConfig, Split};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn cli(args: &[&OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn os<S: AsRef<OsStr> + ?Sized>(s: &S) -> &OsStr {
+    s.as_ref()
+}
+
+#[test]
+fn make_dataset_procedural_reads_back_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let args = [
+        os("make-dataset"),
+        os("--procedural"),
+        os("--out"),
+        out.as_os_str(),
+        os("--categories"),
+        os("mug,bottle,chair"),
+        os("--per-category"),
+        os("4"),
+        os("--views"),
+        os("3"),
+        os("--points"),
+        os("2048"),
+        os("--seed"),
+        os("5"),
+        os("--json"),
+    ];
+    let run = cli(&args);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(summary["written"], serde_json::json!([6, 3, 3]), "{summary}");
+    assert_eq!(summary["failed"], serde_json::json!([]));
+
+    let train = Dataset::open(&out, Split::Train).unwrap();
+    assert_eq!(train.len(), 6);
+    assert_eq!(train.categories().len(), 3);
+    assert!(train.objects().iter().all(|o| o.views == 3));
+    let s = train.load(0, 2).unwrap();
+    assert_eq!(s.complete.len(), 2048);
+    assert!(s.partial.len() >= 64, "{}", s.partial.len());
+    // Partials lie on (near) the object: close to the complete cloud.
+    let m = gascn_core::chamfer::metrics(&s.partial.points, &s.complete.points, 0.01).unwrap();
+    assert!(m.precision > 0.9, "{m:?}");
+    let poses = train.views_of(0).unwrap().expect("views.json");
+    assert_eq!(poses.views.len(), 3);
+    // No object is in two splits.
+    let test = Dataset::open(&out, Split::Test).unwrap();
+    for o in test.objects() {
+        assert!(train.objects().iter().all(|t| t.model != o.model));
+    }
+    // The loader streams it.
+    let loader = Loader::new(
+        &train,
+        LoaderConfig { batch_size: 4, partial_points: Some(256), ..LoaderConfig::default() },
+    )
+    .unwrap();
+    let batches: Vec<_> = loader.epoch(0).collect::<Result<_, _>>().unwrap();
+    assert_eq!(batches.iter().map(|b| b.len()).sum::<usize>(), 6);
+
+    // A rerun makes nothing new and leaves the files as they were.
+    let before = std::fs::read(out.join("train/complete/mug").read_dir().unwrap().next().unwrap().unwrap().path()).unwrap();
+    let again = cli(&args);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(summary["written"], serde_json::json!([0, 0, 0]));
+    assert_eq!(summary["skipped"], 12);
+    let after = std::fs::read(out.join("train/complete/mug").read_dir().unwrap().next().unwrap().unwrap().path()).unwrap();
+    assert_eq!(before, after);
+}
+
+#[test]
+fn make_dataset_from_meshes_names_categories_by_folder_and_reports_bad_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let meshes = dir.path().join("meshes");
+    std::fs::create_dir_all(meshes.join("can")).unwrap();
+    std::fs::create_dir_all(meshes.join("broken")).unwrap();
+    std::fs::copy(
+        repo().join("tests/data/ycb_002_master_chef_can.ply"),
+        meshes.join("can/002_master_chef_can.ply"),
+    )
+    .unwrap();
+    std::fs::write(meshes.join("broken/bad.off"), b"OFF\n3 1 0\n0 0 0\n").unwrap();
+    let out = dir.path().join("set");
+    let run = cli(&[
+        os("make-dataset"),
+        os("--meshes"),
+        meshes.as_os_str(),
+        os("--out"),
+        out.as_os_str(),
+        os("--views"),
+        os("2"),
+        os("--points"),
+        os("1024"),
+        os("--points"),
+        os("1024"),
+    ]);
+    // `--points` twice is a usage error (exit 2), not a silent override.
+    assert_eq!(run.status.code(), Some(2), "{}", text(&run.stderr));
+    let run = cli(&[
+        os("make-dataset"),
+        os("--meshes"),
+        meshes.as_os_str(),
+        os("--out"),
+        out.as_os_str(),
+        os("--views"),
+        os("2"),
+        os("--points"),
+        os("1024"),
+    ]);
+    assert_eq!(run.status.code(), Some(1), "a bad mesh fails the run");
+    let err = text(&run.stderr);
+    assert!(err.contains("bad.off"), "{err}");
+    // The good mesh was still written (a single object goes to train).
+    let train = Dataset::open(&out, Split::Train).unwrap();
+    assert_eq!(train.len(), 1);
+    assert_eq!(train.category_of(0), "can");
+    assert_eq!(train.objects()[0].model, "002_master_chef_can");
+}
+
+#[test]
+fn scan_writes_each_view_in_the_meshs_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = repo().join("tests/data/ycb_002_master_chef_can.ply");
+    let out = dir.path().join("can.ply");
+    let run = cli(&[
+        os("scan"),
+        mesh.as_os_str(),
+        os("-o"),
+        out.as_os_str(),
+        os("--views"),
+        os("2"),
+        os("--noise"),
+        os("off"),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let full = gascn_core::mesh::read_mesh(&mesh).unwrap();
+    let surface = gascn_core::mesh::sample_surface(&full, 20000, 1).unwrap();
+    for i in 0..2 {
+        let view = gascn_core::io::read_point_cloud(dir.path().join(format!("can_{i:02}.ply"))).unwrap();
+        assert!(view.len() > 500, "{}", view.len());
+        // Every return lies on the mesh surface (noise off), in the mesh's own coordinates.
+        let near = gascn_core::knn::nearest(&view.points, &surface.points).unwrap();
+        let worst = near.distances.iter().copied().fold(0.0, f64::max);
+        assert!(worst < 4e-3, "{worst}");
+    }
+    let merged = dir.path().join("merged.pcd");
+    let run = cli(&[os("scan"), mesh.as_os_str(), os("-o"), merged.as_os_str(), os("--merge")]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    assert!(merged.is_file());
+    let bad = cli(&[os("scan"), os("nope.obj"), os("-o"), out.as_os_str()]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(text(&bad.stderr).contains("nope.obj"));
+}
+
+#[test]
+fn depth_to_cloud_back_projects_a_png() {
+    use gascn_core::camera::{render_depth, write_depth_png, Intrinsics, Pose};
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = gascn_core::mesh::read_mesh(repo().join("tests/data/ycb_002_master_chef_can.ply")).unwrap();
+    let k = Intrinsics::default();
+    let pose = Pose::look_at([0.0, -0.4, 0.1], [0.0, 0.0, 0.07], [0.0, 0.0, 1.0]).unwrap();
+    let image = render_depth(&mesh, &k, &pose);
+    let png = dir.path().join("depth.png");
+    write_depth_png(&png, &image, 1000.0).unwrap();
+    let out = dir.path().join("cloud.xyz");
+    let run = cli(&[
+        os("depth-to-cloud"),
+        png.as_os_str(),
+        os("--intrinsics"),
+        os("100,100,80,60"),
+        os("-o"),
+        out.as_os_str(),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let cloud = gascn_core::io::read_point_cloud(&out).unwrap();
+    assert_eq!(cloud.len(), image.valid_count());
+    // Camera frame: every point in front of the camera, around 0.3–0.5 m away.
+    assert!(cloud.points.iter().all(|p| p[2] > 0.25 && p[2] < 0.55));
+    let bad = cli(&[
+        os("depth-to-cloud"),
+        png.as_os_str(),
+        os("--intrinsics"),
+        os("100,100"),
+        os("-o"),
+        out.as_os_str(),
+    ]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(text(&bad.stderr).contains("fx,fy,cx,cy"));
+}
+
+#[test]
+fn render_writes_a_png_of_side_by_side_panels() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = repo().join("examples/data/006_mustard_bottle_partial.pcd");
+    let b = repo().join("examples/data/006_mustard_bottle.ply");
+    let out = dir.path().join("view.png");
+    let run = cli(&[
+        os("render"),
+        a.as_os_str(),
+        b.as_os_str(),
+        os("-o"),
+        out.as_os_str(),
+        os("--size"),
+        os("200x150"),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let png = std::fs::read(&out).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // IHDR width and height.
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 400);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 150);
+    let bad = cli(&[os("render"), a.as_os_str(), os("-o"), out.as_os_str(), os("--size"), os("1x")]);
+    assert_eq!(bad.status.code(), Some(1));
+}

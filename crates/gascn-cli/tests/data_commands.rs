@@ -49,7 +49,11 @@ fn make_dataset_procedural_reads_back_and_resumes() {
     let run = cli(&args);
     assert!(run.status.success(), "{}", text(&run.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
-    assert_eq!(summary["written"], serde_json::json!([6, 3, 3]), "{summary}");
+    assert_eq!(
+        summary["written"],
+        serde_json::json!([6, 3, 3]),
+        "{summary}"
+    );
     assert_eq!(summary["failed"], serde_json::json!([]));
 
     let train = Dataset::open(&out, Split::Train).unwrap();
@@ -72,20 +76,42 @@ fn make_dataset_procedural_reads_back_and_resumes() {
     // The loader streams it.
     let loader = Loader::new(
         &train,
-        LoaderConfig { batch_size: 4, partial_points: Some(256), ..LoaderConfig::default() },
+        LoaderConfig {
+            batch_size: 4,
+            partial_points: Some(256),
+            ..LoaderConfig::default()
+        },
     )
     .unwrap();
     let batches: Vec<_> = loader.epoch(0).collect::<Result<_, _>>().unwrap();
     assert_eq!(batches.iter().map(|b| b.len()).sum::<usize>(), 6);
 
     // A rerun makes nothing new and leaves the files as they were.
-    let before = std::fs::read(out.join("train/complete/mug").read_dir().unwrap().next().unwrap().unwrap().path()).unwrap();
+    let before = std::fs::read(
+        out.join("train/complete/mug")
+            .read_dir()
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path(),
+    )
+    .unwrap();
     let again = cli(&args);
     assert!(again.status.success(), "{}", text(&again.stderr));
     let summary: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(summary["written"], serde_json::json!([0, 0, 0]));
     assert_eq!(summary["skipped"], 12);
-    let after = std::fs::read(out.join("train/complete/mug").read_dir().unwrap().next().unwrap().unwrap().path()).unwrap();
+    let after = std::fs::read(
+        out.join("train/complete/mug")
+            .read_dir()
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path(),
+    )
+    .unwrap();
     assert_eq!(before, after);
 }
 
@@ -157,7 +183,8 @@ fn scan_writes_each_view_in_the_meshs_frame() {
     let full = gascn_core::mesh::read_mesh(&mesh).unwrap();
     let surface = gascn_core::mesh::sample_surface(&full, 20000, 1).unwrap();
     for i in 0..2 {
-        let view = gascn_core::io::read_point_cloud(dir.path().join(format!("can_{i:02}.ply"))).unwrap();
+        let view =
+            gascn_core::io::read_point_cloud(dir.path().join(format!("can_{i:02}.ply"))).unwrap();
         assert!(view.len() > 500, "{}", view.len());
         // Every return lies on the mesh surface (noise off), in the mesh's own coordinates.
         let near = gascn_core::knn::nearest(&view.points, &surface.points).unwrap();
@@ -165,7 +192,13 @@ fn scan_writes_each_view_in_the_meshs_frame() {
         assert!(worst < 4e-3, "{worst}");
     }
     let merged = dir.path().join("merged.pcd");
-    let run = cli(&[os("scan"), mesh.as_os_str(), os("-o"), merged.as_os_str(), os("--merge")]);
+    let run = cli(&[
+        os("scan"),
+        mesh.as_os_str(),
+        os("-o"),
+        merged.as_os_str(),
+        os("--merge"),
+    ]);
     assert!(run.status.success(), "{}", text(&run.stderr));
     assert!(merged.is_file());
     let bad = cli(&[os("scan"), os("nope.obj"), os("-o"), out.as_os_str()]);
@@ -177,7 +210,8 @@ fn scan_writes_each_view_in_the_meshs_frame() {
 fn depth_to_cloud_back_projects_a_png() {
     use gascn_core::camera::{render_depth, write_depth_png, Intrinsics, Pose};
     let dir = tempfile::tempdir().unwrap();
-    let mesh = gascn_core::mesh::read_mesh(repo().join("tests/data/ycb_002_master_chef_can.ply")).unwrap();
+    let mesh =
+        gascn_core::mesh::read_mesh(repo().join("tests/data/ycb_002_master_chef_can.ply")).unwrap();
     let k = Intrinsics::default();
     let pose = Pose::look_at([0.0, -0.4, 0.1], [0.0, 0.0, 0.07], [0.0, 0.0, 1.0]).unwrap();
     let image = render_depth(&mesh, &k, &pose);
@@ -230,6 +264,13 @@ fn render_writes_a_png_of_side_by_side_panels() {
     // IHDR width and height.
     assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 400);
     assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 150);
-    let bad = cli(&[os("render"), a.as_os_str(), os("-o"), out.as_os_str(), os("--size"), os("1x")]);
+    let bad = cli(&[
+        os("render"),
+        a.as_os_str(),
+        os("-o"),
+        out.as_os_str(),
+        os("--size"),
+        os("1x"),
+    ]);
     assert_eq!(bad.status.code(), Some(1));
 }

@@ -8,12 +8,12 @@ use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel}
 use gascn_core::data::make::{self, MakeConfig, Source, SplitFractions};
 use gascn_core::data::UpAxis;
 use gascn_core::io::{self, Format};
-use gascn_core::mesh::read_mesh;
+use gascn_core::mesh::{read_mesh, sample_surface};
 use gascn_core::shapes::Category;
 use gascn_core::PointCloud;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::{DepthToCloudArgs, MakeDatasetArgs, ScanArgs};
+use super::{DepthToCloudArgs, MakeDatasetArgs, SampleArgs, ScanArgs};
 
 /// `fx,fy,cx,cy` for a `width`×`height` image.
 fn parse_intrinsics(text: &str, width: u32, height: u32) -> Result<Intrinsics> {
@@ -23,7 +23,10 @@ fn parse_intrinsics(text: &str, width: u32, height: u32) -> Result<Intrinsics> {
         .collect::<std::result::Result<_, _>>()
         .with_context(|| format!("--intrinsics {text:?}: expected four numbers fx,fy,cx,cy"))?;
     let [fx, fy, cx, cy] = v[..] else {
-        bail!("--intrinsics {text:?}: expected four numbers fx,fy,cx,cy, got {}", v.len());
+        bail!(
+            "--intrinsics {text:?}: expected four numbers fx,fy,cx,cy, got {}",
+            v.len()
+        );
     };
     Ok(Intrinsics::new(width, height, fx, fy, cx, cy)?)
 }
@@ -61,7 +64,9 @@ fn parse_split(text: &str) -> Result<SplitFractions> {
         bail!("--split {text:?}: expected three fractions train,val,test");
     };
     let sum = train + val + test;
-    if !(sum > 0.0) || v.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+    if sum.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        || v.iter().any(|x| !(x.is_finite() && *x >= 0.0))
+    {
         bail!("--split {text:?}: fractions must be non-negative with a positive sum");
     }
     Ok(SplitFractions {
@@ -135,7 +140,10 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
             a.views, summary.redrawn_views
         );
         println!("complete     {} points per object", a.points);
-        println!("{:<14} {:>6} {:>6} {:>6}", "category", "train", "val", "test");
+        println!(
+            "{:<14} {:>6} {:>6} {:>6}",
+            "category", "train", "val", "test"
+        );
         for (cat, [tr, va, te]) in &summary.categories {
             println!("{cat:<14} {tr:>6} {va:>6} {te:>6}");
         }
@@ -145,7 +153,10 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         eprintln!("failed: {object}: {reason}");
     }
     if !summary.failed.is_empty() {
-        eprintln!("{} object(s) failed; the rest were written", summary.failed.len());
+        eprintln!(
+            "{} object(s) failed; the rest were written",
+            summary.failed.len()
+        );
     }
     Ok(summary.failed.is_empty())
 }
@@ -163,6 +174,21 @@ fn view_path(out: &Path, i: usize, views: usize) -> PathBuf {
         None => format!("{stem}_{i:02}"),
     };
     out.with_file_name(name)
+}
+
+pub(super) fn sample(a: &SampleArgs) -> Result<()> {
+    let format = Format::from_path(&a.output)?;
+    let mesh = read_mesh(&a.mesh)?;
+    let cloud = sample_surface(&mesh, a.points, a.seed)?;
+    io::write_point_cloud_as(&a.output, &cloud, format)?;
+    eprintln!(
+        "wrote {} points sampled on {} triangles ({:.4} square units) to {}",
+        cloud.len(),
+        mesh.len(),
+        mesh.area(),
+        a.output.display()
+    );
+    Ok(())
 }
 
 pub(super) fn scan(a: &ScanArgs) -> Result<()> {
@@ -224,12 +250,17 @@ pub(super) fn depth_to_cloud(a: &DepthToCloudArgs) -> Result<()> {
     let format = Format::from_path(&a.output)?;
     let png = camera::read_depth_png(&a.depth)?;
     let intrinsics = parse_intrinsics(&a.intrinsics, png.width, png.height)?;
-    let cloud = camera::depth_png_to_cloud(&a.depth, &intrinsics, a.depth_scale, a.mask.as_deref())?;
+    let cloud =
+        camera::depth_png_to_cloud(&a.depth, &intrinsics, a.depth_scale, a.mask.as_deref())?;
     if cloud.is_empty() {
         bail!(
             "{}: no valid depth pixels{}",
             a.depth.display(),
-            if a.mask.is_some() { " inside the mask" } else { "" }
+            if a.mask.is_some() {
+                " inside the mask"
+            } else {
+                ""
+            }
         );
     }
     io::write_point_cloud_as(&a.output, &cloud, format)?;

@@ -57,6 +57,9 @@ enum Command {
     /// views, are split. Rerunning into the same folder skips objects already written.
     #[command(after_help = EXIT_CODES)]
     MakeDataset(MakeDatasetArgs),
+    /// Sample points uniformly (by area) on a mesh's surface, with the face normal of each.
+    #[command(after_help = EXIT_CODES)]
+    Sample(SampleArgs),
     /// Scan one mesh with the virtual depth camera: its partial views as point clouds.
     #[command(after_help = EXIT_CODES)]
     Scan(ScanArgs),
@@ -113,6 +116,21 @@ struct MakeDatasetArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, Args)]
+struct SampleArgs {
+    /// Mesh file (.obj, .ply, .off, .stl).
+    mesh: PathBuf,
+    /// Output cloud (.ply, .pcd, .npy, .xyz); PLY, PCD and XYZ keep the normals.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Number of points.
+    #[arg(long, default_value_t = 16384)]
+    points: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(Debug, Args)]
@@ -235,9 +253,18 @@ struct RenderArgs {
     /// Top of the distance colour scale, in the clouds' units (default: the 95th percentile).
     #[arg(long, requires = "distance_to")]
     max_distance: Option<f32>,
-    /// Frame each panel on its own instead of one shared framing.
+    /// Panel colours, comma-separated, one per input: partial, coarse, fine, truth, or
+    /// #rrggbb (default: partial,coarse,fine,truth in turn; files with colours keep theirs).
     #[arg(long)]
-    separate_framing: bool,
+    colors: Option<String>,
+    /// Lay panels out in rows of this many (default: one row).
+    #[arg(long)]
+    columns: Option<usize>,
+    /// Share scale and centre within consecutive groups of this many panels (e.g. 2 for
+    /// partial/complete pairs of different objects; 1 frames each panel on its own). Default:
+    /// every panel shares one framing.
+    #[arg(long, value_name = "K")]
+    frame_group: Option<usize>,
 }
 
 /// Parses `args` and runs the chosen subcommand.
@@ -261,6 +288,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
             }
             Ok(())
         }
+        Command::Sample(a) => data::sample(&a),
         Command::Scan(a) => data::scan(&a),
         Command::DepthToCloud(a) => data::depth_to_cloud(&a),
     }?;

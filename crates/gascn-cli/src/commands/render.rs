@@ -33,8 +33,38 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
     Ok((parse(w)?, parse(h)?))
 }
 
+fn parse_color(name: &str) -> Result<[u8; 3]> {
+    let name = name.trim();
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "partial" => palette::PARTIAL,
+        "coarse" => palette::COARSE,
+        "fine" => palette::FINE,
+        "truth" | "gt" => palette::TRUTH,
+        hex if hex.len() == 7 && hex.starts_with('#') => {
+            let byte = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16);
+            match (byte(1), byte(3), byte(5)) {
+                (Ok(r), Ok(g), Ok(b)) => [r, g, b],
+                _ => bail!("--colors: {name:?} is not a #rrggbb colour"),
+            }
+        }
+        _ => {
+            bail!("--colors: unknown colour {name:?}; use partial, coarse, fine, truth or #rrggbb")
+        }
+    })
+}
+
 pub(super) fn render(a: &RenderArgs) -> Result<()> {
     let (width, height) = parse_size(&a.size)?;
+    if a.frame_group == Some(0) || a.columns == Some(0) {
+        bail!("--frame-group and --columns must be at least 1");
+    }
+    let colors: Vec<[u8; 3]> = match &a.colors {
+        Some(list) => list.split(',').map(parse_color).collect::<Result<_>>()?,
+        None => COLORS.to_vec(),
+    };
+    if colors.is_empty() {
+        bail!("--colors: no colours given");
+    }
     let config = RenderConfig {
         width,
         height,
@@ -81,8 +111,8 @@ pub(super) fn render(a: &RenderArgs) -> Result<()> {
                 hi,
             },
             None => match &c.colors {
-                Some(rgb) => Coloring::PerPoint(rgb),
-                None => Coloring::Solid(COLORS[i % COLORS.len()]),
+                Some(rgb) if a.colors.is_none() => Coloring::PerPoint(rgb),
+                _ => Coloring::Solid(colors[i % colors.len()]),
             },
         };
         let layer = Layer {
@@ -90,14 +120,20 @@ pub(super) fn render(a: &RenderArgs) -> Result<()> {
             normals: c.normals.as_deref(),
             coloring,
         };
-        let framing = if a.separate_framing {
-            Framing::fit([&c.points[..]])?
-        } else {
-            shared
+        let framing = match a.frame_group {
+            Some(k) => {
+                let start = i / k * k;
+                let group = &clouds[start..(start + k).min(clouds.len())];
+                Framing::fit(group.iter().map(|g| &g.points[..]))?
+            }
+            None => shared,
         };
         panels.push(gascn_core::render::render(&[layer], &framing, &config)?);
     }
-    let image = Image::hstack(&panels)?;
+    let image = match a.columns {
+        Some(c) => Image::grid(&panels, c, config.background)?,
+        None => Image::hstack(&panels)?,
+    };
     image.write_png(&a.output)?;
     eprintln!(
         "wrote {} ({}x{}, {} panel{})",

@@ -292,7 +292,10 @@ impl DatasetWriter {
         check_name("category", category)?;
         check_name("model", model)?;
         if partials.is_empty() {
-            return Err(Error::invalid("partials", "an object needs at least one view"));
+            return Err(Error::invalid(
+                "partials",
+                "an object needs at least one view",
+            ));
         }
         if let Some(v) = views {
             if v.views.len() != partials.len() {

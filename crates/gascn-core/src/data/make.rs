@@ -163,7 +163,12 @@ fn fnv(s: &str) -> u64 {
 
 /// Splits one category's sorted model list by a seeded shuffle. Every split of a category
 /// with at least three objects gets at least one when its fraction is positive.
-fn assign_splits(models: &mut [String], category: &str, seed: u64, f: SplitFractions) -> Vec<Split> {
+fn assign_splits(
+    models: &mut [String],
+    category: &str,
+    seed: u64,
+    f: SplitFractions,
+) -> Vec<Split> {
     models.sort();
     let n = models.len();
     let mut order: Vec<usize> = (0..n).collect();
@@ -204,7 +209,10 @@ pub fn plan(config: &MakeConfig) -> Result<Vec<Job>> {
     if !(0.0..1.0).contains(&f.val) || !(0.0..1.0).contains(&f.test) || f.val + f.test >= 1.0 {
         return Err(Error::invalid(
             "fractions",
-            format!("val {} + test {} must be in [0, 1) with room for train", f.val, f.test),
+            format!(
+                "val {} + test {} must be in [0, 1) with room for train",
+                f.val, f.test
+            ),
         ));
     }
     let mut jobs = Vec::new();
@@ -322,7 +330,10 @@ fn load_centered(job: &Job) -> Result<(TriMesh, [f32; 3])> {
         Origin::File(path) => read_mesh(path)?,
     };
     let (lo, hi) = mesh.bounds().ok_or_else(|| {
-        Error::invalid("mesh", format!("{}/{} has no vertices", job.category, job.model))
+        Error::invalid(
+            "mesh",
+            format!("{}/{} has no vertices", job.category, job.model),
+        )
     })?;
     let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
     mesh.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);

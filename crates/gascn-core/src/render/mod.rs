@@ -181,6 +181,40 @@ impl Image {
         })
     }
 
+    /// Panels in a grid of `columns`, row by row; a short last row is padded with `fill`.
+    ///
+    /// # Errors
+    /// As [`Image::hstack`], and [`Error::InvalidArgument`] for `columns == 0` or panels of
+    /// different widths.
+    pub fn grid(panels: &[Image], columns: usize, fill: [u8; 3]) -> Result<Image> {
+        if columns == 0 {
+            return Err(Error::invalid("columns", "must be at least 1"));
+        }
+        let Some(first) = panels.first() else {
+            return Err(Error::invalid("panels", "nothing to place"));
+        };
+        if panels.iter().any(|p| p.width != first.width) {
+            return Err(Error::invalid("panels", "panels differ in width"));
+        }
+        let blank = Image {
+            width: first.width,
+            height: first.height,
+            rgb: fill.repeat(first.width as usize * first.height as usize),
+        };
+        let mut rows = Vec::new();
+        for chunk in panels.chunks(columns) {
+            let mut row: Vec<Image> = chunk.to_vec();
+            while panels.len() > columns && row.len() < columns {
+                row.push(blank.clone());
+            }
+            rows.push(Image::hstack(&row)?);
+        }
+        let width = rows[0].width;
+        let height = rows.iter().map(|r| r.height).sum();
+        let rgb = rows.into_iter().flat_map(|r| r.rgb).collect();
+        Ok(Image { width, height, rgb })
+    }
+
     /// Writes the image as an 8-bit RGB PNG, atomically.
     ///
     /// # Errors

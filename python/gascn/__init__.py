@@ -1,8 +1,10 @@
 """GASCN shape completion, on NumPy arrays.
 
 Exact k-nearest neighbours, Chamfer distance and F-score, point-cloud files (PLY, PCD, NPY,
-XYZ) and the adaptive-grid densification of the GASCN paper (§3.2.2–3.2.3), implemented in
-Rust (``gascn-core``) and run with the GIL released.
+XYZ), triangle meshes (OBJ, PLY, OFF, STL) and surface sampling, PCN's virtual depth camera
+(:func:`scan`), back-projection of depth images and the adaptive-grid densification of the
+GASCN paper (§3.2.2–3.2.3), implemented in Rust (``gascn-core``) and run with the GIL
+released.
 
 Point arrays are (N, 3), float32 or float64, in any memory layout; coordinates are processed
 in float32 with float64 accumulation. Errors are subclasses of :class:`GascnError` (and of
@@ -21,22 +23,30 @@ from gascn._gascn import (
     FormatError,
     GascnError,
     InvalidArgumentError,
+    Mesh,
     NonFiniteError,
     PointCloud,
     ShapeError,
     TorchError,
     UnsupportedError,
+    View,
     __version__,
     chamfer,
     chamfer_distance,
     densify,
+    depth_to_points,
     f_score,
     knn,
     knn_batch,
+    load_mesh,
     metrics,
     metrics_batch,
     nearest,
+    read_depth_png,
     read_point_cloud,
+    sample_surface,
+    save_mesh,
+    scan,
     write_point_cloud,
 )
 
@@ -46,21 +56,29 @@ __all__ = [
     "FormatError",
     "GascnError",
     "InvalidArgumentError",
+    "Mesh",
     "NonFiniteError",
     "PointCloud",
     "ShapeError",
     "TorchError",
     "UnsupportedError",
+    "View",
     "__version__",
     "chamfer",
     "chamfer_distance",
     "densify",
+    "depth_to_points",
     "f_score",
     "knn",
     "knn_batch",
+    "load_mesh",
     "metrics",
     "metrics_batch",
     "nearest",
+    "read_depth_png",
     "read_point_cloud",
+    "sample_surface",
+    "save_mesh",
+    "scan",
     "write_point_cloud",
 ]

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 import gascn
 
+CAN = Path(__file__).resolve().parents[1] / "data" / "ycb_002_master_chef_can.ply"
 
-def test_knn_releases_the_gil() -> None:
-    pts = np.random.default_rng(1).random((200_000, 3), dtype=np.float32)
-    gascn.knn(pts[:1000], 16)  # warm up the thread pool
 
+def assert_runs_beside_python(call: Callable[[], object]) -> None:
+    """Runs `call` in a thread and counts in this one meanwhile."""
     # How fast this thread counts on its own, to scale the threshold to the machine.
     t0 = time.perf_counter()
     n = 0
@@ -27,7 +30,7 @@ def test_knn_releases_the_gil() -> None:
     def work() -> None:
         started.set()
         t = time.perf_counter()
-        gascn.knn(pts, 16)
+        call()
         elapsed.append(time.perf_counter() - t)
         done.set()
 
@@ -46,3 +49,25 @@ def test_knn_releases_the_gil() -> None:
     (duration,) = elapsed
     assert duration > 0.05, "the workload is too small to tell"
     assert counter > 0.25 * rate * duration, (counter, rate, duration)
+
+
+def test_knn_releases_the_gil() -> None:
+    pts = np.random.default_rng(1).random((200_000, 3), dtype=np.float32)
+    gascn.knn(pts[:1000], 16)  # warm up the thread pool
+    assert_runs_beside_python(lambda: gascn.knn(pts, 16))
+
+
+@pytest.fixture(scope="module")
+def can() -> gascn.Mesh:
+    return gascn.load_mesh(CAN)
+
+
+def test_scan_releases_the_gil(can: gascn.Mesh) -> None:
+    gascn.scan(can, views=2)  # warm up the thread pool
+    # ≈ 0.3 s on 2 cores.
+    assert_runs_beside_python(lambda: gascn.scan(can, views=12, width=480, height=360))
+
+
+def test_sample_surface_releases_the_gil(can: gascn.Mesh) -> None:
+    # ≈ 0.15 s on 2 cores.
+    assert_runs_beside_python(lambda: gascn.sample_surface(can, 2_000_000))

@@ -7,22 +7,27 @@
 //! `astype(np.float32)` would); the core accumulates sums in `f64`.
 //!
 //! Anything that is not an `ndarray` (a list, a tuple, ...) goes through
-//! `numpy.asarray(x, dtype=float64)` first (`uint8` for colours), so nested lists of numbers
-//! work. An `ndarray` of another dtype (integers, float16, objects) is refused with a
-//! `ShapeError` rather than converted silently.
+//! `numpy.asarray(x, dtype=float64)` first (`uint8` for colours, `bool` for masks, numpy's
+//! own inference for triangle indices), so nested lists of numbers work. An `ndarray` of
+//! another dtype (integers where floats are expected, float16, objects, floats as triangle
+//! indices) is refused with a `ShapeError` rather than converted silently. Triangle indices
+//! may be of any integer dtype, masks bool or any integer dtype; depth images are uint16
+//! (raw units) or float32/float64 (metres).
 
-use crate::error::shape_err;
+use crate::error::{core_err, shape_err};
+use gascn_core::Error;
 use gascn_core::Point3;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
 use pyo3::prelude::*;
 
-/// `obj` as an ndarray: itself, or `numpy.asarray(obj, dtype=list_dtype)`.
+/// `obj` as an ndarray: itself, or `numpy.asarray(obj, dtype=list_dtype)` (numpy's own
+/// inference for `None`).
 fn ndarray<'py>(
     obj: &Bound<'py, PyAny>,
     what: &str,
     expected: &str,
-    list_dtype: &str,
+    list_dtype: Option<&str>,
 ) -> PyResult<Bound<'py, PyUntypedArray>> {
     if let Ok(arr) = obj.cast::<PyUntypedArray>() {
         return Ok(arr.clone());
@@ -104,7 +109,7 @@ fn is_float(arr: &Bound<'_, PyUntypedArray>) -> bool {
 /// empty clouds where it must).
 pub(crate) fn points(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point3>> {
     const EXPECTED: &str = "a float32 or float64 array of shape (N, 3)";
-    let arr = ndarray(obj, what, EXPECTED, "float64")?;
+    let arr = ndarray(obj, what, EXPECTED, Some("float64"))?;
     if !(arr.ndim() == 2 && arr.shape()[1] == 3 && is_float(&arr)) {
         return Err(shape_err(what, EXPECTED, &describe(&arr)));
     }
@@ -125,7 +130,7 @@ pub(crate) fn per_point(obj: &Bound<'_, PyAny>, what: &str, m: usize) -> PyResul
             return Ok(vec![x as f32; m]);
         }
     }
-    let arr = ndarray(obj, what, EXPECTED, "float64")?;
+    let arr = ndarray(obj, what, EXPECTED, Some("float64"))?;
     let ok_shape = matches!(arr.shape(), [] | [_] | [_, 1]);
     if !(ok_shape && is_float(&arr)) {
         return Err(shape_err(what, EXPECTED, &describe(&arr)));
@@ -137,7 +142,7 @@ pub(crate) fn per_point(obj: &Bound<'_, PyAny>, what: &str, m: usize) -> PyResul
 /// A colour argument: a uint8 array of shape `[N, 3]`.
 pub(crate) fn colors(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[u8; 3]>> {
     const EXPECTED: &str = "a uint8 array of shape (N, 3)";
-    let arr = ndarray(obj, what, EXPECTED, "uint8")?;
+    let arr = ndarray(obj, what, EXPECTED, Some("uint8"))?;
     if !(arr.ndim() == 2 && arr.shape()[1] == 3) {
         return Err(shape_err(what, EXPECTED, &describe(&arr)));
     }
@@ -192,4 +197,101 @@ pub(crate) fn indices_i64(v: &[u32]) -> Vec<i64> {
 pub(crate) fn read_only<'py, A>(arr: Bound<'py, A>) -> PyResult<Bound<'py, A>> {
     arr.as_any().getattr("flags")?.setattr("writeable", false)?;
     Ok(arr)
+}
+
+/// Copies an array whose dtype is `T` in native byte order (`native` names it for numpy,
+/// e.g. `"=u2"`) into a row-major `Vec<T>`; another integer/bool dtype (or the other byte
+/// order) is cast with `astype(native)` first, which the callers only allow where it is
+/// lossless.
+fn elements<T: numpy::Element + Copy>(
+    arr: &Bound<'_, PyUntypedArray>,
+    what: &str,
+    native: &str,
+) -> PyResult<Vec<T>> {
+    let cast;
+    let arr = if let Ok(a) = arr.cast::<PyArrayDyn<T>>() {
+        a
+    } else {
+        cast = arr.call_method1("astype", (native,))?;
+        cast.cast::<PyArrayDyn<T>>()?
+    };
+    let ro = arr
+        .try_readonly()
+        .map_err(|e| shape_err(what, "a readable array", &e.to_string()))?;
+    Ok(match ro.as_slice() {
+        Ok(s) if arr.is_c_contiguous() => s.to_vec(),
+        _ => ro.as_array().iter().copied().collect(),
+    })
+}
+
+/// A triangle argument: an integer array (any signed or unsigned dtype) of shape `[F, 3]`.
+/// Indices must lie in `0..2³²`; the core checks them against the vertex count.
+pub(crate) fn triangles(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[u32; 3]>> {
+    const EXPECTED: &str = "an integer array of shape (F, 3)";
+    // Lists keep numpy's inference, so `[[0, 1, 2.5]]` is refused rather than truncated.
+    let arr = ndarray(obj, what, EXPECTED, None)?;
+    let kind = arr.dtype().kind();
+    if !(arr.ndim() == 2 && arr.shape()[1] == 3 && matches!(kind, b'i' | b'u')) {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    }
+    let out_of_range = |i: usize, v: String| {
+        core_err(Error::invalid(
+            "triangles",
+            format!("triangle {} has the index {v}, outside 0..2**32", i / 3),
+        ))
+    };
+    let flat: Vec<u32> = if kind == b'u' {
+        let v: Vec<u64> = elements(&arr, what, "=u8")?;
+        v.iter()
+            .enumerate()
+            .map(|(i, &x)| u32::try_from(x).map_err(|_| out_of_range(i, x.to_string())))
+            .collect::<PyResult<_>>()?
+    } else {
+        let v: Vec<i64> = elements(&arr, what, "=i8")?;
+        v.iter()
+            .enumerate()
+            .map(|(i, &x)| u32::try_from(x).map_err(|_| out_of_range(i, x.to_string())))
+            .collect::<PyResult<_>>()?
+    };
+    Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// A depth image argument, row-major.
+pub(crate) enum Depth {
+    /// uint16 raw sensor units.
+    Raw(Vec<u16>),
+    /// float32/float64 metres (as float32).
+    Metres(Vec<f32>),
+}
+
+/// A depth image argument: a 2-D uint16 or float32/float64 array, with its `(height, width)`.
+pub(crate) fn depth(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Depth, [usize; 2])> {
+    const EXPECTED: &str = "a uint16, float32 or float64 array of shape (H, W)";
+    let arr = ndarray(obj, what, EXPECTED, Some("float64"))?;
+    let dt = arr.dtype();
+    let raw = dt.kind() == b'u' && dt.itemsize() == 2;
+    let shape = match arr.shape() {
+        &[h, w] if raw || is_float(&arr) => [h, w],
+        _ => return Err(shape_err(what, EXPECTED, &describe(&arr))),
+    };
+    let image = if raw {
+        Depth::Raw(elements(&arr, what, "=u2")?)
+    } else {
+        Depth::Metres(floats(&arr, what)?)
+    };
+    Ok((image, shape))
+}
+
+/// A mask argument: a bool or integer array of exactly `shape` (nonzero = true), row-major.
+pub(crate) fn mask(obj: &Bound<'_, PyAny>, what: &str, shape: [usize; 2]) -> PyResult<Vec<bool>> {
+    let expected = format!(
+        "a bool or integer array of shape ({}, {}) (the depth image's)",
+        shape[0], shape[1]
+    );
+    let arr = ndarray(obj, what, &expected, Some("bool"))?;
+    if !(arr.shape() == shape && matches!(arr.dtype().kind(), b'b' | b'i' | b'u')) {
+        return Err(shape_err(what, &expected, &describe(&arr)));
+    }
+    // `astype(bool)` is `!= 0` for integers.
+    elements(&arr, what, "?")
 }

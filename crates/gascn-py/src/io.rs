@@ -34,7 +34,7 @@ pub(crate) struct PointCloud {
 }
 
 impl PointCloud {
-    fn from_core(py: Python<'_>, c: gascn_core::PointCloud) -> PyResult<Self> {
+    pub(crate) fn from_core(py: Python<'_>, c: gascn_core::PointCloud) -> PyResult<Self> {
         Ok(PointCloud {
             points: read_only(points_out(py, c.points)?)?.unbind(),
             normals: c

@@ -6,15 +6,18 @@
 //! module; its docstrings are the `///` comments below, its stubs `python/gascn/_gascn.pyi`.
 
 mod array;
+mod camera;
 mod error;
 mod grid;
 mod io;
 mod knn;
+mod mesh;
 mod metrics;
 
 use pyo3::prelude::*;
 
-/// GASCN shape completion: exact kNN, Chamfer distance / F-score, point-cloud I/O and the
+/// GASCN shape completion: exact kNN, Chamfer distance / F-score, point-cloud and mesh I/O,
+/// surface sampling, PCN's virtual depth camera, depth-image back-projection and the
 /// adaptive-grid densification, on NumPy arrays.
 ///
 /// Point arrays are (N, 3), float32 or float64, in any memory layout; coordinates are
@@ -28,6 +31,8 @@ fn _gascn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     }
     m.add_class::<metrics::ChamferResult>()?;
     m.add_class::<io::PointCloud>()?;
+    m.add_class::<mesh::Mesh>()?;
+    m.add_class::<camera::View>()?;
     m.add_function(wrap_pyfunction!(metrics::chamfer_distance, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::f_score, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::metrics, m)?)?;
@@ -39,5 +44,11 @@ fn _gascn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(io::read_point_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(io::write_point_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(grid::densify, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::load_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::save_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::sample_surface, m)?)?;
+    m.add_function(wrap_pyfunction!(camera::scan, m)?)?;
+    m.add_function(wrap_pyfunction!(camera::depth_to_points, m)?)?;
+    m.add_function(wrap_pyfunction!(camera::read_depth_png, m)?)?;
     Ok(())
 }

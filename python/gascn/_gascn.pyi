@@ -177,7 +177,7 @@ def scan(
 ) -> list[View]: ...
 def depth_to_points(
     depth: ArrayLike,
-    intrinsics: Sequence[float],
+    intrinsics: Sequence[float] | NDArray[np.floating],
     depth_scale: float = 1000.0,
     mask: ArrayLike | None = None,
 ) -> NDArray[np.float32]: ...

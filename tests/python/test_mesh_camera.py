@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 import gascn
 
@@ -98,7 +98,7 @@ def test_an_empty_mesh_has_no_bounds() -> None:
         (np.array([[True, False, True]]), gascn.ShapeError),
     ],
 )
-def test_bad_triangles(triangles: object, error: type[Exception]) -> None:
+def test_bad_triangles(triangles: ArrayLike, error: type[Exception]) -> None:
     with pytest.raises(error, match="triangles"):
         gascn.Mesh(SQUARE_V, triangles)
 
@@ -334,8 +334,8 @@ def plane(z: float, h: int = 5, w: int = 8) -> NDArray[np.float64]:
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_depth_to_points_of_a_plane(dtype: type) -> None:
-    depth = np.full((5, 8), 1.25, dtype=dtype)
+def test_depth_to_points_of_a_plane(dtype: type[np.floating]) -> None:
+    depth: NDArray[np.floating] = np.full((5, 8), 1.25, dtype=dtype)
     pts = gascn.depth_to_points(depth, K)
     assert pts.dtype == np.float32 and pts.shape == (40, 3)
     np.testing.assert_allclose(pts, plane(1.25), rtol=1e-6, atol=1e-7)
@@ -386,7 +386,8 @@ def test_depth_mask() -> None:
     pts = gascn.depth_to_points(depth, K, mask=mask)
     np.testing.assert_allclose(pts, plane(2.0)[mask.ravel()], rtol=1e-6)
     # Integers: nonzero keeps the pixel.
-    for m in [mask.astype(np.uint8) * 255, mask.astype(np.int64) * -3, mask.tolist()]:
+    masks: list[ArrayLike] = [mask.astype(np.uint8) * 255, mask.astype(np.int64) * -3, mask.tolist()]
+    for m in masks:
         np.testing.assert_array_equal(gascn.depth_to_points(depth, K, mask=m), pts)
 
 

@@ -42,11 +42,13 @@ from gascn._gascn import (
     metrics,
     metrics_batch,
     nearest,
+    procedural_shape,
     read_depth_png,
     read_point_cloud,
     sample_surface,
     save_mesh,
     scan,
+    shape_categories,
     write_point_cloud,
 )
 
@@ -75,10 +77,12 @@ __all__ = [
     "metrics",
     "metrics_batch",
     "nearest",
+    "procedural_shape",
     "read_depth_png",
     "read_point_cloud",
     "sample_surface",
     "save_mesh",
     "scan",
+    "shape_categories",
     "write_point_cloud",
 ]

@@ -35,9 +35,11 @@ __all__ = [
     "Mesh",
     "View",
     "load_mesh",
+    "procedural_shape",
     "save_mesh",
     "sample_surface",
     "scan",
+    "shape_categories",
     "depth_to_points",
     "read_depth_png",
 ]
@@ -164,6 +166,8 @@ def densify(
 ) -> NDArray[np.float32]: ...
 def load_mesh(path: str | os.PathLike[str]) -> Mesh: ...
 def save_mesh(path: str | os.PathLike[str], mesh: Mesh) -> None: ...
+def shape_categories() -> list[str]: ...
+def procedural_shape(category: str, seed: int = 0) -> Mesh: ...
 def sample_surface(mesh: Mesh, n: int = 16384, seed: int = 0) -> PointCloud: ...
 def scan(
     mesh: Mesh,

@@ -446,3 +446,26 @@ def test_read_depth_png(tmp_path: Path) -> None:
     (tmp_path / "bad.png").write_bytes(b"not a png")
     with pytest.raises(gascn.FormatError):
         gascn.read_depth_png(tmp_path / "bad.png")
+
+
+def test_procedural_shapes_are_deterministic_closed_meshes() -> None:
+    names = gascn.shape_categories()
+    assert len(names) >= 8
+    assert {"bottle", "mug", "chair", "table"} <= set(names)
+    a = gascn.procedural_shape("mug", seed=3)
+    b = gascn.procedural_shape("MUG", seed=3)
+    c = gascn.procedural_shape("mug", seed=4)
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.triangles, b.triangles)
+    assert a.vertices.shape != c.vertices.shape or not np.array_equal(a.vertices, c.vertices)
+    bounds = a.bounds
+    assert bounds is not None
+    lo, hi = bounds
+    assert abs(float(lo[2])) < 1e-4  # resting on z = 0
+    assert 0.05 < float(hi[2]) < 0.3  # a mug, in metres
+    assert a.area > 0
+    with pytest.raises(gascn.InvalidArgumentError, match="bottle"):
+        gascn.procedural_shape("spaceship")
+    # It scans like any mesh.
+    views = gascn.scan(a, views=2, seed=1)
+    assert all(len(v) > 0 for v in views)

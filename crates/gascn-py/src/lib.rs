@@ -45,6 +45,8 @@ fn _gascn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(io::write_point_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(grid::densify, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::load_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::shape_categories, m)?)?;
+    m.add_function(wrap_pyfunction!(mesh::procedural_shape, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::save_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::sample_surface, m)?)?;
     m.add_function(wrap_pyfunction!(camera::scan, m)?)?;

@@ -186,3 +186,37 @@ pub(crate) fn sample_surface(
         .py()?;
     PointCloud::from_core(py, cloud)
 }
+
+/// The names of gascn's procedural shape families, in a fixed order.
+///
+/// Household / robotics objects (``bottle``, ``jar``, ``can``, ``cup``, ``mug``, ``bowl``,
+/// ``box``, ``ball``, ``fruit``, ``tool``) then ShapeNet-like furniture (``table``, ``chair``,
+/// ``lamp``, ``sofa``, ``cabinet``).
+#[pyfunction]
+pub(crate) fn shape_categories() -> Vec<&'static str> {
+    gascn_core::shapes::Category::ALL
+        .iter()
+        .map(|c| c.name())
+        .collect()
+}
+
+/// A random object of one procedural family, as a closed triangle mesh: metres, z up,
+/// resting on z = 0, centred on the z axis.
+///
+/// Deterministic: the same ``category`` and ``seed`` give the same mesh on every machine.
+/// What varies in each family is listed in the Rust docs of ``gascn_core::shapes::Category``.
+///
+/// Args:
+///     category: a name from :func:`shape_categories` (case-insensitive).
+///     seed: random seed, ``0 ≤ seed < 2**64``.
+///
+/// Raises:
+///     InvalidArgumentError: an unknown category (the message lists the names) or seed.
+#[pyfunction]
+#[pyo3(signature = (category, seed = 0))]
+pub(crate) fn procedural_shape(py: Python<'_>, category: &str, seed: i128) -> PyResult<Mesh> {
+    let category: gascn_core::shapes::Category = category.parse().py()?;
+    let seed = crate::mesh::seed(seed)?;
+    let mesh = py.detach(|| gascn_core::shapes::generate(category, seed));
+    Mesh::from_core(py, mesh)
+}

@@ -37,3 +37,8 @@ pub mod shapes;
 pub use cloud::{Point3, PointCloud};
 pub use error::{Error, Result};
 pub use mesh::TriMesh;
+
+/// The README's Rust examples, compiled as doctests so they cannot drift from the API.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

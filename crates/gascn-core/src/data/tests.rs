@@ -420,3 +420,101 @@ fn resample_is_exact_size_and_uses_only_input_points() {
     assert_eq!(uniq.len(), 10, "every input point kept when upsampling");
     assert!(resample(&[], 5, &mut rng).is_empty());
 }
+
+mod make_plan {
+    use super::super::make::{plan, MakeConfig, Origin, Source, SplitFractions};
+    use super::super::Split;
+    use crate::shapes::Category;
+
+    fn procedural(per_category: usize) -> MakeConfig {
+        MakeConfig {
+            source: Source::Procedural {
+                categories: vec![Category::Mug, Category::Chair],
+                per_category,
+            },
+            ..MakeConfig::default()
+        }
+    }
+
+    #[test]
+    fn splits_objects_per_category_deterministically() {
+        let jobs = plan(&procedural(20)).unwrap();
+        assert_eq!(jobs.len(), 40);
+        for cat in ["mug", "chair"] {
+            let count = |s: Split| {
+                jobs.iter()
+                    .filter(|j| j.category == cat && j.split == s)
+                    .count()
+            };
+            assert_eq!(
+                (count(Split::Train), count(Split::Val), count(Split::Test)),
+                (16, 2, 2)
+            );
+        }
+        assert_eq!(jobs, plan(&procedural(20)).unwrap());
+        let other = plan(&MakeConfig {
+            seed: 9,
+            ..procedural(20)
+        })
+        .unwrap();
+        let tests = |j: &[super::super::make::Job]| -> Vec<String> {
+            j.iter()
+                .filter(|j| j.split == Split::Test)
+                .map(|j| j.model.clone())
+                .collect()
+        };
+        assert_ne!(tests(&jobs), tests(&other), "the seed chooses the split");
+        // Distinct shape seeds per object.
+        let seeds: std::collections::HashSet<u64> = jobs
+            .iter()
+            .map(|j| match j.origin {
+                Origin::Procedural(_, s) => s,
+                Origin::File(_) => unreachable!(),
+            })
+            .collect();
+        assert_eq!(seeds.len(), 40);
+    }
+
+    #[test]
+    fn small_categories_still_get_a_test_object() {
+        let jobs = plan(&procedural(3)).unwrap();
+        for cat in ["mug", "chair"] {
+            let splits: Vec<Split> = jobs
+                .iter()
+                .filter(|j| j.category == cat)
+                .map(|j| j.split)
+                .collect();
+            assert!(splits.contains(&Split::Train));
+            assert!(splits.contains(&Split::Val));
+            assert!(splits.contains(&Split::Test));
+        }
+        // One object per category goes to train.
+        assert!(plan(&procedural(1))
+            .unwrap()
+            .iter()
+            .all(|j| j.split == Split::Train));
+    }
+
+    #[test]
+    fn rejects_bad_fractions_and_empty_sources() {
+        let bad = MakeConfig {
+            fractions: SplitFractions {
+                val: 0.5,
+                test: 0.5,
+            },
+            ..procedural(10)
+        };
+        assert!(plan(&bad).is_err());
+        assert!(plan(&procedural(0)).is_err());
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("notes.txt"), b"not a mesh").unwrap();
+        let err = plan(&MakeConfig {
+            source: Source::Meshes {
+                dir: dir.path().to_owned(),
+            },
+            ..MakeConfig::default()
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("no mesh files"), "{err}");
+    }
+}

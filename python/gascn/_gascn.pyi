@@ -178,6 +178,8 @@ def scan(
     height: int = 120,
     focal: float | None = None,
     distance: float | None = None,
+    elevation: tuple[float, float] | None = None,
+    up: Sequence[float] | None = None,
 ) -> list[View]: ...
 def depth_to_points(
     depth: ArrayLike,

@@ -469,3 +469,22 @@ def test_procedural_shapes_are_deterministic_closed_meshes() -> None:
     # It scans like any mesh.
     views = gascn.scan(a, views=2, seed=1)
     assert all(len(v) > 0 for v in views)
+
+
+def test_scan_elevation_band_keeps_cameras_above_the_horizon() -> None:
+    mesh = gascn.procedural_shape("bottle", seed=1)
+    bounds = mesh.bounds
+    assert bounds is not None
+    centre = (bounds[0] + bounds[1]) / 2
+    views = gascn.scan(mesh, views=6, seed=2, elevation=(30.0, 60.0))
+    for v in views:
+        eye = v.camera_to_object[:3, 3] - centre
+        elevation = np.degrees(np.arcsin(eye[2] / np.linalg.norm(eye)))
+        assert 30.0 - 1e-6 <= elevation <= 60.0 + 1e-6
+    y_up = gascn.scan(mesh, views=2, seed=2, elevation=(30.0, 60.0), up=(0.0, 1.0, 0.0))
+    eye = y_up[0].camera_to_object[:3, 3] - centre
+    assert np.degrees(np.arcsin(eye[1] / np.linalg.norm(eye))) >= 30.0 - 1e-6
+    with pytest.raises(gascn.InvalidArgumentError, match="elevation"):
+        gascn.scan(mesh, elevation=(60.0, 10.0))
+    with pytest.raises(gascn.InvalidArgumentError, match="up"):
+        gascn.scan(mesh, elevation=(0.0, 10.0), up=(0.0, 1.0))

@@ -274,3 +274,49 @@ fn render_writes_a_png_of_side_by_side_panels() {
     ]);
     assert_eq!(bad.status.code(), Some(1));
 }
+
+#[test]
+fn elevation_band_puts_cameras_above_the_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let run = cli(&[
+        os("make-dataset"),
+        os("--procedural"),
+        os("--out"),
+        out.as_os_str(),
+        os("--categories"),
+        os("can"),
+        os("--per-category"),
+        os("1"),
+        os("--views"),
+        os("6"),
+        os("--points"),
+        os("1024"),
+        os("--elevation"),
+        os("20,50"),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let ds = Dataset::open(&out, Split::Train).unwrap();
+    let (lo, hi) = ds.load(0, 0).unwrap().complete.bounds().unwrap();
+    let centre: Vec<f64> = (0..3).map(|d| 0.5 * f64::from(lo[d] + hi[d])).collect();
+    for v in ds.views_of(0).unwrap().unwrap().views {
+        let eye: Vec<f64> = (0..3).map(|d| v.camera_to_object[d][3] - centre[d]).collect();
+        let r = eye.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let elevation = (eye[2] / r).asin().to_degrees();
+        // The sampled cloud's box is within a few mm of the mesh's.
+        assert!((19.0..=51.0).contains(&elevation), "{elevation}");
+    }
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(meta["extra"]["viewpoints"]["max_elevation_deg"], 50.0);
+    let bad = cli(&[
+        os("scan"),
+        repo().join("tests/data/ycb_002_master_chef_can.ply").as_os_str(),
+        os("-o"),
+        dir.path().join("x.ply").as_os_str(),
+        os("--elevation"),
+        os("60,10"),
+    ]);
+    assert_eq!(bad.status.code(), Some(1), "{}", text(&bad.stderr));
+    assert!(text(&bad.stderr).contains("elevation"));
+}

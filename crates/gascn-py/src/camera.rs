@@ -4,7 +4,7 @@ use crate::array::{self, points_out, read_only, table, Depth};
 use crate::error::{core_err, IntoPyResult};
 use crate::knn::count;
 use crate::mesh::Mesh;
-use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel};
+use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, Viewpoints};
 use gascn_core::{Error, Point3};
 use numpy::prelude::*;
 use numpy::PyArray2;
@@ -73,6 +73,10 @@ type ViewParts = (Vec<Point3>, Vec<f64>);
 ///         with ``width``. The principal point is the image centre.
 ///     distance: camera distance from the bounding-box centre, in the mesh's units; None
 ///         picks the distance at which the whole object fits the image.
+///     elevation: ``(min_deg, max_deg)``: upright cameras within this band of elevations
+///         above the horizon of ``up`` (a robot looking down at a table: ``(10, 60)``); None
+///         places cameras anywhere on the sphere with a random roll (PCN's protocol).
+///     up: the mesh's up direction, three numbers; None is +z. Used with ``elevation``.
 ///
 /// Returns:
 ///     A list of ``views`` :class:`View` objects, in order.
@@ -84,7 +88,7 @@ type ViewParts = (Vec<Point3>, Vec<f64>);
 #[pyfunction]
 #[pyo3(signature = (
     mesh, views = 8, noise = "realistic", seed = 0, width = 160, height = 120, focal = None,
-    distance = None
+    distance = None, elevation = None, up = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn scan(
@@ -97,43 +101,39 @@ pub(crate) fn scan(
     height: i64,
     focal: Option<f64>,
     distance: Option<f64>,
+    elevation: Option<(f64, f64)>,
+    up: Option<Vec<f64>>,
 ) -> PyResult<Vec<View>> {
     let (w, h) = (pixels(width, "width")?, pixels(height, "height")?);
     // PCN's 100 px at 160 px wide, scaled with the width by default (as the CLI does).
     let f = focal.unwrap_or(100.0 * f64::from(w) / 160.0);
+    let viewpoints = match elevation {
+        None => Viewpoints::Sphere,
+        Some((min_deg, max_deg)) => Viewpoints::Elevation {
+            up: up_vector(up.unwrap_or_else(|| vec![0.0, 0.0, 1.0]))?,
+            min_deg,
+            max_deg,
+        },
+    };
     let config = ScanConfig {
         views: count(views, "views")?,
         intrinsics: Intrinsics::new(w, h, f, f, f64::from(w) / 2.0, f64::from(h) / 2.0).py()?,
         distance,
         sensor: SensorModel::preset(NoisePreset::parse(noise).py()?),
+        viewpoints,
         seed: crate::mesh::seed(seed)?,
     };
     let mesh = mesh.get().core();
     let parts: Vec<ViewParts> = py
         .detach(|| {
-            // The cameras orbit the origin: centre the mesh there, then move results back.
-            let c = mesh.bounds().map_or([0.0; 3], |(lo, hi)| {
-                [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]))
-            });
-            let mut centred = mesh.clone();
-            centred.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);
-            let scanned = camera::scan(&centred, &config)?;
+            let scanned = camera::scan_in_place(mesh, &config)?;
             Ok::<_, Error>(
                 scanned
                     .into_iter()
                     .map(|v| {
-                        let points = v
-                            .cloud
-                            .points
-                            .iter()
-                            .map(|p| [p[0] + c[0], p[1] + c[1], p[2] + c[2]])
-                            .collect();
                         let m = v.pose.camera_to_object.to_homogeneous();
-                        let mut pose: Vec<f64> = (0..16).map(|i| m[(i / 4, i % 4)]).collect();
-                        for (d, &cd) in c.iter().enumerate() {
-                            pose[4 * d + 3] += f64::from(cd);
-                        }
-                        (points, pose)
+                        let pose: Vec<f64> = (0..16).map(|i| m[(i / 4, i % 4)]).collect();
+                        (v.cloud.points, pose)
                     })
                     .collect(),
             )
@@ -148,6 +148,17 @@ pub(crate) fn scan(
             })
         })
         .collect()
+}
+
+/// Three finite numbers, not all zero.
+fn up_vector(up: Vec<f64>) -> PyResult<[f64; 3]> {
+    match up[..] {
+        [x, y, z] => Ok([x, y, z]),
+        _ => Err(core_err(Error::invalid(
+            "up",
+            format!("{} numbers; expected three (x, y, z)", up.len()),
+        ))),
+    }
 }
 
 /// Checks a raw-units-per-metre scale.

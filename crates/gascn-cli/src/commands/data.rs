@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel};
+use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, Viewpoints};
 use gascn_core::data::make::{self, MakeConfig, Source, SplitFractions};
 use gascn_core::data::UpAxis;
 use gascn_core::io::{self, Format};
@@ -52,6 +52,30 @@ fn camera_of(resolution: &str, focal: Option<f64>) -> Result<Intrinsics> {
         f64::from(w) / 2.0,
         f64::from(h) / 2.0,
     )?)
+}
+
+/// `--elevation MIN,MAX` about `up` → a band of upright cameras; none → the whole sphere.
+fn viewpoints(elevation: Option<&str>, up: UpAxis) -> Result<Viewpoints> {
+    let Some(text) = elevation else {
+        return Ok(Viewpoints::Sphere);
+    };
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--elevation {text:?}: expected MIN,MAX in degrees"))?;
+    let [min_deg, max_deg] = v[..] else {
+        bail!("--elevation {text:?}: expected two numbers MIN,MAX in degrees");
+    };
+    let mut axis = [0.0; 3];
+    axis[up.index()] = 1.0;
+    let band = Viewpoints::Elevation {
+        up: axis,
+        min_deg,
+        max_deg,
+    };
+    band.validate()?;
+    Ok(band)
 }
 
 fn parse_split(text: &str) -> Result<SplitFractions> {
@@ -104,6 +128,10 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         }
         _ => bail!("give exactly one of --procedural or --meshes DIR"),
     };
+    let up = match &a.up {
+        Some(u) => UpAxis::parse(u)?,
+        None => UpAxis::Z,
+    };
     let config = MakeConfig {
         source,
         complete_points: a.points,
@@ -113,10 +141,8 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         seed: a.seed,
         fractions: parse_split(&a.split)?,
         min_view_points: a.min_view_points,
-        up: match &a.up {
-            Some(u) => UpAxis::parse(u)?,
-            None => UpAxis::Z,
-        },
+        up,
+        viewpoints: viewpoints(a.elevation.as_deref(), up)?,
     };
     let total = make::plan(&config)?.len();
     let bar = progress_bar(total as u64, "objects");
@@ -193,34 +219,22 @@ pub(super) fn sample(a: &SampleArgs) -> Result<()> {
 
 pub(super) fn scan(a: &ScanArgs) -> Result<()> {
     let format = Format::from_path(&a.output)?;
-    let mut mesh = read_mesh(&a.mesh)?;
-    let (lo, hi) = mesh.bounds().context("the mesh has no vertices")?;
-    // The cameras orbit the origin: centre the mesh, then move results back.
-    let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
-    mesh.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);
+    let mesh = read_mesh(&a.mesh)?;
     let config = ScanConfig {
         views: a.views,
         intrinsics: camera_of(&a.resolution, a.focal)?,
         distance: a.distance,
         sensor: SensorModel::preset(NoisePreset::parse(&a.noise)?),
+        viewpoints: viewpoints(a.elevation.as_deref(), UpAxis::parse(&a.up)?)?,
         seed: a.seed,
     };
-    let views = camera::scan(&mesh, &config)?;
-    let shift = |cloud: &PointCloud| {
-        PointCloud::from_points(
-            cloud
-                .points
-                .iter()
-                .map(|p| [p[0] + c[0], p[1] + c[1], p[2] + c[2]])
-                .collect(),
-        )
-    };
+    let views = camera::scan_in_place(&mesh, &config)?;
     if a.merge {
-        let points: Vec<_> = views.iter().flat_map(|v| shift(&v.cloud).points).collect();
-        io::write_point_cloud_as(&a.output, &PointCloud::from_points(points.clone()), format)?;
+        let points: Vec<_> = views.iter().flat_map(|v| v.cloud.points.clone()).collect();
+        let n = points.len();
+        io::write_point_cloud_as(&a.output, &PointCloud::from_points(points), format)?;
         eprintln!(
-            "wrote {} points from {} views to {}",
-            points.len(),
+            "wrote {n} points from {} views to {}",
             views.len(),
             a.output.display()
         );
@@ -232,15 +246,15 @@ pub(super) fn scan(a: &ScanArgs) -> Result<()> {
             eprintln!("view {i:02}: no returns (the object is outside the view), not written");
             continue;
         }
-        io::write_point_cloud_as(&path, &shift(&v.cloud), format)?;
+        io::write_point_cloud_as(&path, &v.cloud, format)?;
         let eye = v.pose.eye();
         eprintln!(
             "view {i:02}: {:>6} points -> {} (camera at {:.3} {:.3} {:.3})",
             v.cloud.len(),
             path.display(),
-            eye[0] + f64::from(c[0]),
-            eye[1] + f64::from(c[1]),
-            eye[2] + f64::from(c[2])
+            eye[0],
+            eye[1],
+            eye[2]
         );
     }
     Ok(())

@@ -113,6 +113,11 @@ struct MakeDatasetArgs {
     /// The meshes' up axis, y or z (procedural shapes are z-up).
     #[arg(long)]
     up: Option<String>,
+    /// Cameras upright within this band of elevations above the horizon, MIN,MAX degrees
+    /// (e.g. 10,60 for a robot looking down at a table); default: anywhere on the sphere
+    /// with a random roll (PCN).
+    #[arg(long, value_name = "MIN,MAX", allow_hyphen_values = true)]
+    elevation: Option<String>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -159,6 +164,13 @@ struct ScanArgs {
     /// the distance at which the whole object fits the image).
     #[arg(long)]
     distance: Option<f64>,
+    /// Cameras upright within this band of elevations, MIN,MAX degrees above the horizon
+    /// (default: anywhere on the sphere with a random roll, PCN's protocol).
+    #[arg(long, value_name = "MIN,MAX", allow_hyphen_values = true)]
+    elevation: Option<String>,
+    /// The mesh's up axis for --elevation: z or y.
+    #[arg(long, default_value = "z")]
+    up: String,
     /// Write all views merged into one cloud at the output path.
     #[arg(long)]
     merge: bool,

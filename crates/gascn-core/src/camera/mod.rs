@@ -14,7 +14,8 @@
 //! - [`SensorModel`] with [`NoisePreset`]s (axial noise ∝ z², dropout, silhouette and
 //!   grazing-angle losses, quantisation);
 //! - [`back_project`] (object frame) and [`depth_to_points`] (camera frame);
-//! - [`scan`]: `views` random views of a mesh, in parallel, deterministic for a seed;
+//! - [`scan`]: `views` random views of a mesh, in parallel, deterministic for a seed
+//!   ([`scan_in_place`] for a mesh not centred on its frame's origin);
 //! - real images: [`read_depth_png`], [`read_mask_png`], [`depth_png_to_cloud`] and
 //!   [`write_depth_png`] for 16-bit PNGs in raw units (millimetres at scale 1000).
 //!
@@ -54,9 +55,9 @@ pub use png::{
     depth_png_to_cloud, read_depth_png, read_mask_png, write_depth_png, DepthPng, Mask,
     DEFAULT_DEPTH_SCALE,
 };
-pub use pose::{auto_distance, random_poses, Pose};
+pub use pose::{auto_distance, random_poses, sample_poses, Pose, Viewpoints};
 pub use raster::{render_depth, NEAR_PLANE};
-pub use scan::{bounding_radius, scan, ScanConfig, View, AUTO_DISTANCE_MARGIN};
+pub use scan::{bounding_radius, scan, scan_in_place, ScanConfig, View, AUTO_DISTANCE_MARGIN};
 pub use sensor::{NoisePreset, SensorModel, GRAZING_RAMP_DEG};
 
 #[cfg(test)]

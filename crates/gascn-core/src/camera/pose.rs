@@ -131,6 +131,105 @@ pub fn random_poses(n: usize, distance: f64, seed: u64) -> Result<Vec<Pose>> {
         .collect()
 }
 
+/// Where random cameras may stand.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Viewpoints {
+    /// Anywhere on the sphere, with a random roll: uniformly random rotations, PCN's protocol.
+    #[default]
+    Sphere,
+    /// A band of elevations above the horizon of `up`, cameras upright (no roll), as a robot's
+    /// or a tripod's camera looks at an object on a table. Directions are uniform by area
+    /// within the band.
+    Elevation {
+        /// The object frame's up direction (need not be unit length; not zero).
+        up: [f64; 3],
+        /// Lowest elevation, degrees in `[-90, 90]` (0 = level with the object's centre).
+        min_deg: f64,
+        /// Highest elevation, degrees, `≥ min_deg` and `≤ 90`.
+        max_deg: f64,
+    },
+}
+
+impl Viewpoints {
+    /// Checks the band: finite, ordered, within ±90°, a non-zero up vector.
+    pub fn validate(&self) -> Result<()> {
+        if let Viewpoints::Elevation {
+            up,
+            min_deg,
+            max_deg,
+        } = *self
+        {
+            let ok = up.iter().all(|c| c.is_finite())
+                && Vector3::from(up).norm() > 0.0
+                && (-90.0..=90.0).contains(&min_deg)
+                && (-90.0..=90.0).contains(&max_deg)
+                && min_deg <= max_deg;
+            if !ok {
+                return Err(Error::invalid(
+                    "elevation",
+                    format!(
+                        "band {min_deg}..{max_deg} degrees about up {up:?}: need a non-zero up \
+                         and -90 <= min <= max <= 90"
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `n` cameras at `distance` (metres) from the origin, looking at it, drawn from `viewpoints`.
+///
+/// [`Viewpoints::Sphere`] is [`random_poses`]. Deterministic for a seed (ChaCha8). Fails on a
+/// bad distance or band.
+pub fn sample_poses(
+    viewpoints: &Viewpoints,
+    n: usize,
+    distance: f64,
+    seed: u64,
+) -> Result<Vec<Pose>> {
+    viewpoints.validate()?;
+    let (up, lo, hi) = match *viewpoints {
+        Viewpoints::Sphere => return random_poses(n, distance, seed),
+        Viewpoints::Elevation {
+            up,
+            min_deg,
+            max_deg,
+        } => (Vector3::from(up).normalize(), min_deg, max_deg),
+    };
+    if !(distance.is_finite() && distance > 0.0) {
+        return Err(Error::invalid(
+            "distance",
+            format!("{distance} must be positive and finite"),
+        ));
+    }
+    // An orthonormal frame (e1, e2, up) for the band.
+    let helper = if up.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = helper.cross(&up).normalize();
+    let e2 = up.cross(&e1);
+    let (s_lo, s_hi) = (lo.to_radians().sin(), hi.to_radians().sin());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            // Uniform by area on the zone: the height sin(elevation) is uniform.
+            let h: f64 = if s_hi > s_lo {
+                rng.random_range(s_lo..=s_hi)
+            } else {
+                s_lo
+            };
+            let phi = rng.random_range(0.0..std::f64::consts::TAU);
+            let r = (1.0 - h * h).max(0.0).sqrt();
+            let dir = e1 * (r * phi.cos()) + e2 * (r * phi.sin()) + up * h;
+            let eye = dir * distance;
+            Pose::look_at(eye.into(), [0.0; 3], up.into())
+        })
+        .collect()
+}
+
 /// A uniform unit vector: `z` uniform in [−1, 1] and azimuth uniform (Archimedes' theorem).
 fn uniform_direction(rng: &mut ChaCha8Rng) -> Vector3<f64> {
     let z: f64 = rng.random_range(-1.0..=1.0);

@@ -2,7 +2,9 @@
 
 use rayon::prelude::*;
 
-use super::{auto_distance, back_project, random_poses, render_depth, Intrinsics, Pose};
+use super::{
+    auto_distance, back_project, render_depth, sample_poses, Intrinsics, Pose, Viewpoints,
+};
 use super::{NoisePreset, SensorModel};
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
@@ -23,6 +25,8 @@ pub struct ScanConfig {
     pub distance: Option<f64>,
     /// The sensor imperfections applied to each render (default: off).
     pub sensor: SensorModel,
+    /// Where the cameras stand (default: anywhere on the sphere, PCN's protocol).
+    pub viewpoints: Viewpoints,
     /// Seed of the camera poses and the sensor noise.
     pub seed: u64,
 }
@@ -34,6 +38,7 @@ impl Default for ScanConfig {
             intrinsics: Intrinsics::default(),
             distance: None,
             sensor: SensorModel::preset(NoisePreset::Off),
+            viewpoints: Viewpoints::Sphere,
             seed: 0,
         }
     }
@@ -77,12 +82,37 @@ pub fn scan(mesh: &TriMesh, config: &ScanConfig) -> Result<Vec<View>> {
             AUTO_DISTANCE_MARGIN,
         )?,
     };
-    let poses = random_poses(config.views, distance, config.seed)?;
+    let poses = sample_poses(&config.viewpoints, config.views, distance, config.seed)?;
     poses
         .par_iter()
         .enumerate()
         .map(|(i, pose)| scan_view(mesh, config, pose, view_seed(config.seed, i)))
         .collect()
+}
+
+/// [`scan`] of a mesh wherever it sits in its frame: the cameras orbit the centre of its
+/// bounding box (not the frame's origin), and the clouds and poses come back in the mesh's
+/// own frame. This is what a user scanning a mesh file wants (a YCB model's origin is not its
+/// centre); [`scan`] is the PCN convention for models already centred.
+///
+/// # Errors
+/// As [`scan`].
+pub fn scan_in_place(mesh: &TriMesh, config: &ScanConfig) -> Result<Vec<View>> {
+    let Some((lo, hi)) = mesh.bounds() else {
+        return Err(Error::invalid("mesh", "the mesh has no vertices"));
+    };
+    let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
+    let mut centred = mesh.clone();
+    centred.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);
+    let mut views = scan(&centred, config)?;
+    let shift = nalgebra::Translation3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+    for v in &mut views {
+        for p in &mut v.cloud.points {
+            *p = [p[0] + c[0], p[1] + c[1], p[2] + c[2]];
+        }
+        v.pose = Pose::new(shift * v.pose.camera_to_object);
+    }
+    Ok(views)
 }
 
 /// Renders, degrades and back-projects one view.

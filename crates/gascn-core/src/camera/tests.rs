@@ -887,3 +887,97 @@ fn scan_rejects_bad_configs() {
     )
     .is_err());
 }
+
+#[test]
+fn elevation_band_keeps_cameras_upright_inside_the_band() {
+    let band = Viewpoints::Elevation {
+        up: [0.0, 0.0, 2.0],
+        min_deg: 10.0,
+        max_deg: 60.0,
+    };
+    let poses = sample_poses(&band, 2000, 1.5, 3).unwrap();
+    assert_eq!(poses, sample_poses(&band, 2000, 1.5, 3).unwrap());
+    let mut low_half = 0;
+    for p in &poses {
+        let eye = p.eye();
+        assert!((norm(eye) - 1.5).abs() < 1e-9);
+        let elev = (eye[2] / 1.5).asin().to_degrees();
+        assert!((10.0 - 1e-9..=60.0 + 1e-9).contains(&elev), "{elev}");
+        // Upright: the image's up (camera −y) has a positive world-z component, and the
+        // camera's x axis is horizontal (no roll).
+        let r = p.camera_to_object.rotation;
+        let x_axis = r * nalgebra::Vector3::x();
+        let y_axis = r * nalgebra::Vector3::y();
+        assert!(x_axis.z.abs() < 1e-9, "rolled: {x_axis:?}");
+        assert!(y_axis.z < 0.0);
+        // The optical axis points at the origin.
+        let f = p.forward();
+        assert!(dot(unit(eye), f) < -1.0 + 1e-9);
+        if elev < 35.0 {
+            low_half += 1;
+        }
+    }
+    // Uniform by area: the share below 35° is (sin35 − sin10)/(sin60 − sin10) ≈ 0.58.
+    let expected = ((35f64.to_radians().sin() - 10f64.to_radians().sin())
+        / (60f64.to_radians().sin() - 10f64.to_radians().sin()))
+        * 2000.0;
+    assert!((f64::from(low_half) - expected).abs() < 5.0 * (expected * 0.42).sqrt());
+    for bad in [
+        Viewpoints::Elevation {
+            up: [0.0; 3],
+            min_deg: 0.0,
+            max_deg: 10.0,
+        },
+        Viewpoints::Elevation {
+            up: [0.0, 0.0, 1.0],
+            min_deg: 20.0,
+            max_deg: 10.0,
+        },
+        Viewpoints::Elevation {
+            up: [0.0, 0.0, 1.0],
+            min_deg: -95.0,
+            max_deg: 10.0,
+        },
+    ] {
+        assert!(sample_poses(&bad, 1, 1.0, 0).is_err());
+    }
+    assert_eq!(
+        sample_poses(&Viewpoints::Sphere, 5, 2.0, 9).unwrap(),
+        random_poses(5, 2.0, 9).unwrap()
+    );
+}
+
+#[test]
+fn scan_in_place_orbits_the_mesh_centre_and_reports_its_own_frame() {
+    let offset = [3.0f32, -2.0, 10.0];
+    let mut moved = sphere(0.5);
+    moved.map_vertices(|v| [v[0] + offset[0], v[1] + offset[1], v[2] + offset[2]]);
+    let config = ScanConfig {
+        views: 4,
+        seed: 5,
+        ..ScanConfig::default()
+    };
+    let here = scan(&sphere(0.5), &config).unwrap();
+    let there = scan_in_place(&moved, &config).unwrap();
+    for (a, b) in here.iter().zip(&there) {
+        // The same views up to the float shift (a pixel or two on the silhouette may flip).
+        let (na, nb) = (a.cloud.len() as f64, b.cloud.len() as f64);
+        assert!((na - nb).abs() <= 0.01 * na, "{na} vs {nb}");
+        for q in &b.cloud.points {
+            let r = norm([0, 1, 2].map(|d| f64::from(q[d] - offset[d])));
+            assert!((r - 0.5).abs() < 2e-3, "{r}");
+        }
+        let (ea, eb) = (a.pose.eye(), b.pose.eye());
+        for d in 0..3 {
+            assert!(
+                (ea[d] + f64::from(offset[d]) - eb[d]).abs() < 1e-5,
+                "the tessellated sphere is centred to ~1e-6"
+            );
+        }
+        // Only the translation moves.
+        assert_eq!(
+            a.pose.camera_to_object.rotation,
+            b.pose.camera_to_object.rotation
+        );
+    }
+}

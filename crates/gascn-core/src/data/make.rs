@@ -17,7 +17,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, View};
+use crate::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, View, Viewpoints};
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
 use crate::mesh::{read_mesh, sample_surface, MeshFormat, TriMesh, DEFAULT_SAMPLES};
@@ -87,6 +87,8 @@ pub struct MakeConfig {
     pub min_view_points: usize,
     /// The meshes' up axis (procedural shapes are z-up).
     pub up: UpAxis,
+    /// Where the cameras stand (PCN: anywhere on the sphere).
+    pub viewpoints: Viewpoints,
 }
 
 impl Default for MakeConfig {
@@ -104,6 +106,7 @@ impl Default for MakeConfig {
             fractions: SplitFractions::default(),
             min_view_points: 64,
             up: UpAxis::Z,
+            viewpoints: Viewpoints::Sphere,
         }
     }
 }
@@ -322,25 +325,16 @@ fn collect_meshes(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-/// The mesh of a job, moved so its bounding-box centre is at the origin (the cameras orbit
-/// the origin), and the offset to move results back into the mesh's own frame.
-fn load_centered(job: &Job) -> Result<(TriMesh, [f32; 3])> {
-    let mut mesh = match &job.origin {
-        Origin::Procedural(cat, seed) => shapes::generate(*cat, *seed),
-        Origin::File(path) => read_mesh(path)?,
-    };
-    let (lo, hi) = mesh.bounds().ok_or_else(|| {
-        Error::invalid(
-            "mesh",
-            format!("{}/{} has no vertices", job.category, job.model),
-        )
-    })?;
-    let c = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
-    mesh.map_vertices(|v| [v[0] - c[0], v[1] - c[1], v[2] - c[2]]);
-    Ok((mesh, c))
+/// The mesh of a job.
+fn load(job: &Job) -> Result<TriMesh> {
+    match &job.origin {
+        Origin::Procedural(cat, seed) => Ok(shapes::generate(*cat, *seed)),
+        Origin::File(path) => read_mesh(path),
+    }
 }
 
-/// Scans a centred mesh, redrawing views with fewer than `min_points` returns.
+/// Scans a mesh in its own frame ([`camera::scan_in_place`]), redrawing views with fewer than
+/// `min_view_points` returns from other random poses.
 fn scan_object(
     mesh: &TriMesh,
     config: &MakeConfig,
@@ -352,9 +346,10 @@ fn scan_object(
         intrinsics: config.intrinsics,
         distance: None,
         sensor: SensorModel::preset(config.noise),
+        viewpoints: config.viewpoints,
         seed,
     };
-    let mut views = camera::scan(mesh, &scan_config)?;
+    let mut views = camera::scan_in_place(mesh, &scan_config)?;
     for (i, view) in views.iter_mut().enumerate() {
         let mut attempt = 0;
         while view.cloud.len() < config.min_view_points {
@@ -375,8 +370,7 @@ fn scan_object(
                 seed: mix(seed, i as u64, attempt as u64),
                 ..scan_config
             };
-            let mut v = camera::scan(mesh, &again)?;
-            if let Some(v) = v.pop() {
+            if let Some(v) = camera::scan_in_place(mesh, &again)?.pop() {
                 *view = v;
             }
         }
@@ -384,58 +378,40 @@ fn scan_object(
     Ok(views)
 }
 
-fn shifted(cloud: &PointCloud, c: [f32; 3]) -> PointCloud {
-    PointCloud::from_points(
-        cloud
-            .points
-            .iter()
-            .map(|p| [p[0] + c[0], p[1] + c[1], p[2] + c[2]])
-            .collect(),
-    )
-}
-
-/// One object end to end; returns the partial sizes.
+/// One object end to end, in the mesh's own frame; returns the partial sizes.
 fn make_object(
     writer: &DatasetWriter,
     job: &Job,
     config: &MakeConfig,
     redrawn: &AtomicUsize,
 ) -> Result<Vec<usize>> {
-    let (mesh, c) = load_centered(job)?;
+    let mesh = load(job)?;
     let key = fnv(&format!("{}/{}", job.category, job.model));
     let complete = sample_surface(&mesh, config.complete_points, mix(config.seed, key, 1))?;
     let views = scan_object(&mesh, config, mix(config.seed, key, 2), redrawn)?;
     let k = &config.intrinsics;
-    let mut records = Vec::with_capacity(views.len());
-    let mut partials = Vec::with_capacity(views.len());
-    for (i, v) in views.iter().enumerate() {
-        let mut m = v.pose.camera_to_object.to_homogeneous();
-        // Back into the mesh's own frame: translate the camera by the centring offset.
-        for d in 0..3 {
-            m[(d, 3)] += f64::from(c[d]);
-        }
-        let mut rows = [[0.0; 4]; 4];
-        for (r, row) in rows.iter_mut().enumerate() {
-            for (col, x) in row.iter_mut().enumerate() {
-                *x = m[(r, col)];
+    let records = views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let m = v.pose.camera_to_object.to_homogeneous();
+            ViewRecord {
+                file: super::layout::view_file(i),
+                camera_to_object: std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])),
+                points: v.cloud.len(),
             }
-        }
-        records.push(ViewRecord {
-            file: super::layout::view_file(i),
-            camera_to_object: rows,
-            points: v.cloud.len(),
-        });
-        partials.push(shifted(&v.cloud, c));
-    }
+        })
+        .collect();
     let views_file = ViewsFile {
         intrinsics: Some(([k.fx, k.fy, k.cx, k.cy], [k.width, k.height])),
         views: records,
     };
+    let partials: Vec<PointCloud> = views.into_iter().map(|v| v.cloud).collect();
     writer.write_object_files(
         job.split,
         &job.category,
         &job.model,
-        &shifted(&complete, c),
+        &complete,
         &partials,
         Some(&views_file),
     )?;
@@ -536,6 +512,12 @@ pub fn make_dataset(
             },
             "fractions": config.fractions,
             "min_view_points": config.min_view_points,
+            "viewpoints": match config.viewpoints {
+                Viewpoints::Sphere => serde_json::json!("sphere"),
+                Viewpoints::Elevation { up, min_deg, max_deg } => serde_json::json!({
+                    "up": up, "min_elevation_deg": min_deg, "max_elevation_deg": max_deg,
+                }),
+            },
             "generator": concat!("gascn ", env!("CARGO_PKG_VERSION")),
         }),
     };

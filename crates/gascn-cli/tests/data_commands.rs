@@ -300,7 +300,9 @@ fn elevation_band_puts_cameras_above_the_object() {
     let (lo, hi) = ds.load(0, 0).unwrap().complete.bounds().unwrap();
     let centre: Vec<f64> = (0..3).map(|d| 0.5 * f64::from(lo[d] + hi[d])).collect();
     for v in ds.views_of(0).unwrap().unwrap().views {
-        let eye: Vec<f64> = (0..3).map(|d| v.camera_to_object[d][3] - centre[d]).collect();
+        let eye: Vec<f64> = (0..3)
+            .map(|d| v.camera_to_object[d][3] - centre[d])
+            .collect();
         let r = eye.iter().map(|x| x * x).sum::<f64>().sqrt();
         let elevation = (eye[2] / r).asin().to_degrees();
         // The sampled cloud's box is within a few mm of the mesh's.
@@ -311,7 +313,9 @@ fn elevation_band_puts_cameras_above_the_object() {
     assert_eq!(meta["extra"]["viewpoints"]["max_elevation_deg"], 50.0);
     let bad = cli(&[
         os("scan"),
-        repo().join("tests/data/ycb_002_master_chef_can.ply").as_os_str(),
+        repo()
+            .join("tests/data/ycb_002_master_chef_can.ply")
+            .as_os_str(),
         os("-o"),
         dir.path().join("x.ply").as_os_str(),
         os("--elevation"),

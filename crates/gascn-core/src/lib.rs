@@ -15,6 +15,7 @@
 //!   rotation of z onto the normal, translation) as a SIMD kernel and as tch ops.
 //! - [`io`]: point-cloud files (PLY, PCD, NPY, XYZ) with typed errors that name the file.
 //! - [`cloud`]: the [`PointCloud`] type and input validation.
+//! - [`train`]: the training objective (Eq. 12–13 Chamfer loss, α schedule).
 //!
 //! Units: functions take whatever unit the caller's points are in (metres for scans); the
 //! model works in a normalized frame. Shapes are written `[N, 3]` for one cloud.
@@ -33,6 +34,7 @@ pub mod knn;
 pub mod mesh;
 pub mod render;
 pub mod shapes;
+pub mod train;
 
 pub use cloud::{Point3, PointCloud};
 pub use error::{Error, Result};

@@ -1,0 +1,6 @@
+//! Training of the completion network. So far only the loss ([`loss`]): the paper's Eq. 12–13
+//! Chamfer objective with its form (L1 / L2) and the schedule of the fine-output weight α.
+
+pub mod loss;
+
+pub use loss::{completion_loss, AlphaSchedule, LossConfig, LossForm, LossParts};

@@ -90,7 +90,7 @@ fn gradients_at_exact_duplicates_are_finite_and_exact() {
     for kind in [Kind::Double, Kind::Float] {
         let gt = cloud(2, 70, 3, kind);
         let pred = cloud(2, 50, 4, kind);
-        let _ = pred.narrow(1, 0, 20).copy_(&gt.narrow(1, 30, 20));
+        pred.narrow(1, 0, 20).copy_(&gt.narrow(1, 30, 20));
         check_against_reference(&pred, &gt, 1e-5);
         // Duplicates inside one cloud (ties): gradients stay finite.
         let both = Tensor::cat(&[&gt, &gt], 1);

@@ -13,6 +13,8 @@
 //!   completion benchmark reports.
 //! - [`grid`]: the adaptive-grid densification of §3.2.3 (meshgrid, σ-scaling, Rodrigues
 //!   rotation of z onto the normal, translation) as a SIMD kernel and as tch ops.
+//! - [`model`]: the network (GAT encoder, adaptive-grid decoder, PCN ablations), its presets
+//!   and self-describing safetensors checkpoints.
 //! - [`io`]: point-cloud files (PLY, PCD, NPY, XYZ) with typed errors that name the file.
 //! - [`cloud`]: the [`PointCloud`] type and input validation.
 //!
@@ -31,6 +33,7 @@ pub mod grid;
 pub mod io;
 pub mod knn;
 pub mod mesh;
+pub mod model;
 pub mod render;
 pub mod shapes;
 

@@ -79,7 +79,8 @@ pub fn save_checkpoint(
     }
     write_atomic(path, |w| {
         let io = |e| Error::io(path, e);
-        w.write_all(&(text.len() as u64).to_le_bytes()).map_err(io)?;
+        w.write_all(&(text.len() as u64).to_le_bytes())
+            .map_err(io)?;
         w.write_all(&text).map_err(io)?;
         w.write_all(&data).map_err(io)
     })
@@ -97,7 +98,10 @@ fn parse(path: &Path) -> Result<Parsed> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let bad = |problem: String| Error::format(path, FORMAT, problem);
     if bytes.len() < 8 {
-        return Err(bad(format!("{} bytes: too short for a header", bytes.len())));
+        return Err(bad(format!(
+            "{} bytes: too short for a header",
+            bytes.len()
+        )));
     }
     let mut len8 = [0u8; 8];
     len8.copy_from_slice(&bytes[..8]);
@@ -158,17 +162,20 @@ pub fn load_checkpoint(
     let path = path.as_ref();
     let bad = |problem: String| Error::format(path, FORMAT, problem);
     let p = parse(path)?;
-    let cfg_json = p
-        .metadata
-        .get(CONFIG_KEY)
-        .ok_or_else(|| bad(format!("no {CONFIG_KEY} in the metadata: not a gascn checkpoint")))?;
-    let cfg: ModelConfig = serde_json::from_str(cfg_json)
-        .map_err(|e| bad(format!("invalid {CONFIG_KEY}: {e}")))?;
+    let cfg_json = p.metadata.get(CONFIG_KEY).ok_or_else(|| {
+        bad(format!(
+            "no {CONFIG_KEY} in the metadata: not a gascn checkpoint"
+        ))
+    })?;
+    let cfg: ModelConfig =
+        serde_json::from_str(cfg_json).map_err(|e| bad(format!("invalid {CONFIG_KEY}: {e}")))?;
     let vs = nn::VarStore::new(device);
     let model = Gascn::new(&vs.root(), &cfg).map_err(|e| bad(format!("invalid config: {e}")))?;
     let vars = vs.variables();
     if let Some(extra) = p.tensors.keys().find(|k| !vars.contains_key(*k)) {
-        return Err(bad(format!("tensor {extra:?} is not a variable of this model")));
+        return Err(bad(format!(
+            "tensor {extra:?} is not a variable of this model"
+        )));
     }
     let data = &p.bytes[p.data_start..];
     for (name, var) in vars {
@@ -177,7 +184,10 @@ pub fn load_checkpoint(
             .get(&name)
             .ok_or_else(|| bad(format!("variable {name:?} is missing")))?;
         if entry.get("dtype").and_then(Value::as_str) != Some("F32") {
-            return Err(bad(format!("{name:?}: dtype {:?}, expected F32", entry.get("dtype"))));
+            return Err(bad(format!(
+                "{name:?}: dtype {:?}, expected F32",
+                entry.get("dtype")
+            )));
         }
         let shape: Option<Vec<i64>> = entry
             .get("shape")

@@ -129,7 +129,12 @@ impl AdaptiveGridDecoder {
         let phi1 = mlp("phi1", ctx, &cfg.phi1, true);
         let n_imd = phi1.out_dim();
         let phi2 = mlp("phi2", n_imd, &with(&cfg.phi2_hidden, 3), false);
-        let phi_sigma = mlp("phi_sigma", n_imd + ctx, &with(&cfg.phi_sigma_hidden, 1), false);
+        let phi_sigma = mlp(
+            "phi_sigma",
+            n_imd + ctx,
+            &with(&cfg.phi_sigma_hidden, 1),
+            false,
+        );
         let refine = mlp("refine", 6, &with(&cfg.refine_hidden, 3), false);
         AdaptiveGridDecoder {
             coarse,
@@ -175,7 +180,7 @@ impl AdaptiveGridDecoder {
             .f_squeeze_dim(-1)?
             .f_clamp(LOG_SIGMA_RANGE.0, LOG_SIGMA_RANGE.1)?;
         let sigma = log_sigma.f_exp()?; // [B, M]
-        // §3.2.2: meshgrid, σ-scaling, rotation onto the normal, translation to P_c.
+                                        // §3.2.2: meshgrid, σ-scaling, rotation onto the normal, translation to P_c.
         let dense = grid::tensor::densify(&coarse, &normals, &sigma, &self.grid)?;
         // §3.2.4: each dense point with its coarse point as positional embedding. The MLP
         // predicts a residual: at initialisation the fine cloud is the adaptive grid itself,

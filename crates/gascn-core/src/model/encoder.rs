@@ -133,7 +133,10 @@ impl PointNetEncoder {
         let mut widths = cfg.fuse_hidden.clone();
         widths.push(cfg.latent);
         let second_in = 2 * first.out_dim();
-        let second = Mlp::new(&vs / "second", &MlpConfig::new(second_in, &widths, false, s));
+        let second = Mlp::new(
+            &vs / "second",
+            &MlpConfig::new(second_in, &widths, false, s),
+        );
         PointNetEncoder { first, second }
     }
 

@@ -138,7 +138,9 @@ pub fn valid_mask(lengths: &[i64], n: i64, device: Device) -> Result<Option<Tens
         return Ok(None);
     }
     let b = lengths.len() as i64;
-    let lens = Tensor::f_from_slice(lengths)?.f_to(device)?.f_view([b, 1])?;
+    let lens = Tensor::f_from_slice(lengths)?
+        .f_to(device)?
+        .f_view([b, 1])?;
     let rows = Tensor::f_arange(n, (Kind::Int64, device))?.f_view([1, n])?;
     Ok(Some(rows.f_lt_tensor(&lens)?))
 }
@@ -188,10 +190,7 @@ fn cpu_graph(points: &Tensor, lengths: &[i64], cols: usize, b: i64, n: i64) -> R
         .f_contiguous()?
         .f_reshape([-1])?;
     let coords = Vec::<f32>::try_from(&flat)?;
-    let pts: Vec<Point3> = coords
-        .chunks_exact(3)
-        .map(|c| [c[0], c[1], c[2]])
-        .collect();
+    let pts: Vec<Point3> = coords.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let clouds: Vec<&[Point3]> = (0..b as usize)
         .map(|i| {
             let start = i * n as usize;

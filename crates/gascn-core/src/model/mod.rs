@@ -192,7 +192,10 @@ impl Gascn {
 /// Number of trainable scalars in `vs`.
 #[must_use]
 pub fn parameter_count(vs: &nn::VarStore) -> i64 {
-    vs.trainable_variables().iter().map(Tensor::numel).sum::<usize>() as i64
+    vs.trainable_variables()
+        .iter()
+        .map(Tensor::numel)
+        .sum::<usize>() as i64
 }
 
 /// Trainable scalars per module prefix of `depth` path components (`depth = 1`: `encoder`,

@@ -8,6 +8,7 @@ use std::path::PathBuf;
 
 mod cloud;
 mod data;
+mod model;
 mod render;
 use std::process::ExitCode;
 
@@ -66,6 +67,32 @@ enum Command {
     /// Turn a 16-bit depth PNG (YCB, RealSense, Kinect) into a point cloud in the camera frame.
     #[command(after_help = EXIT_CODES)]
     DepthToCloud(DepthToCloudArgs),
+    /// Print a network's configuration and trainable parameter count (total, per module).
+    ///
+    /// From a preset (optionally with the encoder or decoder switched, as in the paper's
+    /// ablations) or from a checkpoint, which holds its own configuration.
+    #[command(after_help = EXIT_CODES)]
+    ModelInfo(ModelInfoArgs),
+}
+
+#[derive(Debug, Args)]
+struct ModelInfoArgs {
+    /// Preset: paper (9.5M, 16,384 points), bottle (3×3 grid, 9,216 points), small, tiny,
+    /// pcn (PointNet encoder + folding decoder at PCN's sizes).
+    #[arg(long, default_value = "paper", value_parser = ["paper", "bottle", "small", "tiny", "pcn"])]
+    preset: String,
+    /// Encoder, overriding the preset's: gat (the paper's) or pointnet (PCN's).
+    #[arg(long, value_parser = ["gat", "pointnet"], conflicts_with = "checkpoint")]
+    encoder: Option<String>,
+    /// Decoder, overriding the preset's: adaptive-grid (the paper's) or folding (PCN's).
+    #[arg(long, value_parser = ["adaptive-grid", "folding"], conflicts_with = "checkpoint")]
+    decoder: Option<String>,
+    /// Describe this checkpoint (.safetensors written by gascn) instead of a preset.
+    #[arg(long, value_name = "PATH", conflicts_with = "preset")]
+    checkpoint: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -303,6 +330,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::Sample(a) => data::sample(&a),
         Command::Scan(a) => data::scan(&a),
         Command::DepthToCloud(a) => data::depth_to_cloud(&a),
+        Command::ModelInfo(a) => model::model_info(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

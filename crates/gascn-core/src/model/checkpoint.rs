@@ -74,7 +74,7 @@ pub fn save_checkpoint(
     header.insert("__metadata__".into(), Value::Object(meta));
     let mut text = Value::Object(header).to_string().into_bytes();
     // Pad with spaces so the data starts 8-byte aligned (allowed by the format).
-    while text.len() % 8 != 0 {
+    while !text.len().is_multiple_of(8) {
         text.push(b' ');
     }
     write_atomic(path, |w| {

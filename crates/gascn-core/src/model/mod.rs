@@ -51,8 +51,8 @@ pub struct Output {
 /// Either decoder, chosen by [`ModelConfig::decoder`].
 #[derive(Debug)]
 pub enum Decoder {
-    /// The paper's decoder.
-    AdaptiveGrid(AdaptiveGridDecoder),
+    /// The paper's decoder (boxed: it is much larger than the folding decoder).
+    AdaptiveGrid(Box<AdaptiveGridDecoder>),
     /// PCN's folding decoder.
     Folding(FoldingDecoder),
 }
@@ -77,7 +77,7 @@ impl Gascn {
         let encoder = Encoder::new(vs / "encoder", cfg);
         let decoder = match cfg.decoder {
             DecoderKind::AdaptiveGrid => {
-                Decoder::AdaptiveGrid(AdaptiveGridDecoder::new(vs / "decoder", cfg))
+                Decoder::AdaptiveGrid(Box::new(AdaptiveGridDecoder::new(vs / "decoder", cfg)))
             }
             DecoderKind::Folding => Decoder::Folding(FoldingDecoder::new(vs / "decoder", cfg)),
         };

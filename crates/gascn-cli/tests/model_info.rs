@@ -1,0 +1,66 @@
+//! End-to-end tests of `gascn-cli model-info`.
+
+use std::process::{Command, Output};
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON output")
+}
+
+#[test]
+fn presets_report_their_parameter_counts() {
+    let paper = json(&cli(&["model-info", "--json"]));
+    assert_eq!(paper["parameters"]["total"], 9_527_815);
+    assert_eq!(paper["fine_points"], 16_384);
+    assert_eq!(paper["config"]["encoder"], "gat");
+    let modules = &paper["parameters"]["modules"];
+    let sum = modules["encoder"].as_i64().unwrap() + modules["decoder"].as_i64().unwrap();
+    assert_eq!(sum, 9_527_815);
+
+    let pcn = json(&cli(&["model-info", "--preset", "pcn", "--json"]));
+    assert_eq!(pcn["parameters"]["total"], 6_861_059);
+    assert!(pcn["parameters"]["parts"]["decoder.folding"].is_number());
+
+    let ablation = json(&cli(&[
+        "model-info",
+        "--preset",
+        "tiny",
+        "--decoder",
+        "folding",
+        "--encoder",
+        "pointnet",
+        "--json",
+    ]));
+    assert_eq!(ablation["config"]["decoder"], "folding");
+    assert!(ablation["parameters"]["parts"]["encoder.gat"].is_null());
+
+    let text = cli(&["model-info", "--preset", "bottle"]);
+    assert!(text.status.success());
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("9216") && text.contains("9527815"), "{text}");
+}
+
+#[test]
+fn bad_arguments_and_files_fail_cleanly() {
+    assert_eq!(
+        cli(&["model-info", "--preset", "huge"]).status.code(),
+        Some(2)
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.safetensors");
+    std::fs::write(&bad, b"garbage").unwrap();
+    let out = cli(&["model-info", "--checkpoint", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.safetensors"));
+}

@@ -189,15 +189,17 @@ impl ModelConfig {
         }
     }
 
-    /// A CPU-trainable model: k = 16, 256 coarse points, 4 × 4 grid → 4,096 fine points,
-    /// widths about a quarter of the paper's. For experiments on a laptop.
+    /// A CPU-trainable model: k = 12, 256 coarse points, 4 × 4 grid → 4,096 fine points, GAT
+    /// d = 32, `M_θ1` 3→32→64, `M_θ2` 192→128→256 (latent 256), coarse FC 256→256→256→768,
+    /// GCN 32, `C_map` 32→64, `G_map` 128→64, `M_φ1` 128→128, `M_φ2` 64→3, `M_φσ` 128→64→1,
+    /// refinement 64→64→3. 528,295 trainable parameters. For experiments on a laptop.
     #[must_use]
     pub fn small() -> Self {
         ModelConfig {
-            k: 16,
-            gat_dim: 64,
-            cart_mlp: vec![64, 128],
-            fuse_hidden: vec![256],
+            k: 12,
+            gat_dim: 32,
+            cart_mlp: vec![32, 64],
+            fuse_hidden: vec![128],
             latent: 256,
             coarse: 256,
             coarse_fc: vec![256, 256],
@@ -207,8 +209,8 @@ impl ModelConfig {
             phi1: vec![128, 128],
             phi2_hidden: vec![64],
             phi_sigma_hidden: vec![128, 64],
-            refine_hidden: vec![128, 128],
-            folding_hidden: vec![128, 128],
+            refine_hidden: vec![64, 64],
+            folding_hidden: vec![64, 64],
             ..ModelConfig::paper()
         }
     }

@@ -50,7 +50,7 @@ fn parameter_counts_match_the_papers() {
     assert!((pcn / 6.85e6 - 1.0).abs() < 0.02, "pcn: {pcn}");
     assert_eq!(pcn as i64, 6_861_059);
     assert_eq!(count(&ModelConfig::bottle()), 9_527_815);
-    assert_eq!(count(&ModelConfig::small()), 654_407);
+    assert_eq!(count(&ModelConfig::small()), 528_295);
     assert_eq!(count(&ModelConfig::tiny()), 36_343);
 }
 

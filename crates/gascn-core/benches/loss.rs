@@ -1,4 +1,4 @@
-//! Criterion bench of one training-loss step (forward + backward of the Eq. 12 Chamfer loss)
+//! Criterion bench of one training-loss step (forward + backward of the Eq. 16 Chamfer loss)
 //! at the paper's sizes, B = 4: the fine output (16,384 vs 16,384 ground-truth points) and the
 //! coarse output (1,024 vs 16,384). Compares the host kd-tree / cell-grid index search
 //! ([`NeighbourSearch::KdTree`], the CPU default) with the chunked `cdist` + `min` brute force
@@ -32,7 +32,7 @@ fn sphere(b: usize, n: usize, seed: u64, jitter: f32) -> Tensor {
     Tensor::from_slice(&v).view([b as i64, n as i64, 3])
 }
 
-/// One loss step: distances both ways, Eq. 12 per element, batch mean, backward.
+/// One loss step: distances both ways, Eq. 16 per element, batch mean, backward.
 fn step(pred: &Tensor, gt: &Tensor, search: NeighbourSearch) {
     let opts = DistanceOptions {
         search,

@@ -17,7 +17,7 @@
 //!   and self-describing safetensors checkpoints.
 //! - [`io`]: point-cloud files (PLY, PCD, NPY, XYZ) with typed errors that name the file.
 //! - [`cloud`]: the [`PointCloud`] type and input validation.
-//! - [`train`]: the training objective (Eq. 12–13 Chamfer loss, α schedule).
+//! - [`train`]: the training objective (Eq. 16–17 Chamfer loss, α schedule).
 //!
 //! Units: functions take whatever unit the caller's points are in (metres for scans); the
 //! model works in a normalized frame. Shapes are written `[N, 3]` for one cloud.

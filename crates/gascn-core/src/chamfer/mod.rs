@@ -16,7 +16,7 @@
 //! every sum accumulates in `f64`. The API returns raw values; human-facing output (the CLI)
 //! scales CD-L1 by 10³ and CD-L2 by 10⁴, the convention of the completion literature.
 //!
-//! [`tensor`] holds the differentiable Chamfer loss (the paper's Eq. 12–13) for training.
+//! [`tensor`] holds the differentiable Chamfer loss (the paper's Eq. 16–17) for training.
 
 pub mod tensor;
 

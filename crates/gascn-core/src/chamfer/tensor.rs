@@ -1,5 +1,5 @@
 //! Differentiable Chamfer distances on libtorch tensors: the training loss of the paper's
-//! Eq. 12–13, and batched GPU metrics with the same definitions as the CPU path.
+//! Eq. 16–17, and batched GPU metrics with the same definitions as the CPU path.
 //!
 //! Two stages:
 //!
@@ -356,7 +356,7 @@ pub fn masked_mean(d: &Tensor, len: Option<&[i64]>) -> Result<Tensor> {
     }
 }
 
-/// The paper's Chamfer loss (Eq. 12): mean d(a→B) + mean d(b→A), per batch element,
+/// The paper's Chamfer loss (Eq. 16): mean d(a→B) + mean d(b→A), per batch element,
 /// unsquared distances. Equals 2 × CD-L1.
 ///
 /// # Shapes
@@ -396,8 +396,8 @@ pub fn cd_l2(pred: &Tensor, gt: &Tensor) -> Result<Tensor> {
     Ok(d_ab.f_mean_dim(1, false, None::<Kind>)? + d_ba.f_mean_dim(1, false, None::<Kind>)?)
 }
 
-/// The paper's training loss (Eq. 13): `CD(P_c, P_gt) + α · CD(P_f, P_gt)`, averaged over the
-/// batch, with CD the Eq. 12 loss [`chamfer_loss`]. For schedules of α, the L2 form and `f32`
+/// The paper's training loss (Eq. 17): `CD(P_c, P_gt) + α · CD(P_f, P_gt)`, averaged over the
+/// batch, with CD the Eq. 16 loss [`chamfer_loss`]. For schedules of α, the L2 form and `f32`
 /// promotion of half-precision inputs, see [`crate::train::loss::completion_loss`].
 ///
 /// # Shapes

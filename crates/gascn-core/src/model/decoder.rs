@@ -173,7 +173,7 @@ impl AdaptiveGridDecoder {
             .f_norm_scalaropt_dim(2.0, [-1i64].as_slice(), true)?
             .f_clamp_min(1e-8)?;
         let normals = raw.f_div(&norm)?;
-        // Eq. 11: log σ = M_φσ(N_imd ‖ C_local ‖ C_map ‖ G_map).
+        // Eq. 15: log σ = M_φσ(N_imd ‖ C_local ‖ C_map ‖ G_map).
         let log_sigma = self
             .phi_sigma
             .forward(&Tensor::f_cat(&[&n_imd, &ctx], -1)?)?

@@ -1,5 +1,5 @@
-//! The training objective of §3.3: `L = CD(P_c, P_gt) + α · CD(P_f, P_gt)` (Eq. 13), with
-//! `P_c` the coarse and `P_f` the fine (densified) output, and CD either the paper's Eq. 12
+//! The training objective of §3.3: `L = CD(P_c, P_gt) + α · CD(P_f, P_gt)` (Eq. 17), with
+//! `P_c` the coarse and `P_f` the fine (densified) output, and CD either the paper's Eq. 16
 //! ([`LossForm::L1`]) or PCN's squared form ([`LossForm::L2`]).
 //!
 //! Distances come from [`crate::chamfer::tensor`]: exact nearest neighbours (kd-tree on the
@@ -27,7 +27,7 @@ use tch::{Kind, Tensor};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LossForm {
-    /// The paper's Eq. 12: `mean_a d(a→B) + mean_b d(b→A)`, unsquared distances (= 2 × the
+    /// The paper's Eq. 16: `mean_a d(a→B) + mean_b d(b→A)`, unsquared distances (= 2 × the
     /// CD-L1 metric), in the clouds' units. The default.
     #[default]
     L1,
@@ -148,7 +148,7 @@ impl AlphaSchedule {
 /// Configuration of the training loss.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LossConfig {
-    /// Chamfer form of both terms. Default [`LossForm::L1`] (the paper's Eq. 12).
+    /// Chamfer form of both terms. Default [`LossForm::L1`] (the paper's Eq. 16).
     #[serde(default)]
     pub form: LossForm,
     /// Weight of the fine term. Default PCN's step schedule ([`AlphaSchedule::default`]).
@@ -209,7 +209,7 @@ fn chamfer(pred: &Tensor, gt: &Tensor, config: &LossConfig) -> Result<Tensor> {
     Ok(d_ab.f_mean_dim(1, false, None::<Kind>)? + d_ba.f_mean_dim(1, false, None::<Kind>)?)
 }
 
-/// The training loss of Eq. 13 at optimiser step `step`:
+/// The training loss of Eq. 17 at optimiser step `step`:
 /// `mean_b CD(coarse_b, gt_b) + α(step) · mean_b CD(fine_b, gt_b)`, CD per [`LossForm`].
 ///
 /// Half-precision inputs are cast to `f32` before the distances (the cast is differentiable,

@@ -1,4 +1,4 @@
-//! Training of the completion network. So far only the loss ([`loss`]): the paper's Eq. 12–13
+//! Training of the completion network. So far only the loss ([`loss`]): the paper's Eq. 16–17
 //! Chamfer objective with its form (L1 / L2) and the schedule of the fine-output weight α.
 
 pub mod loss;

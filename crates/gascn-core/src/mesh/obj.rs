@@ -146,7 +146,7 @@ fn locate(text: &str, e: &tobj::LoadError) -> Option<usize> {
                 seen += 1;
                 false
             }
-            (Some("f"), E::FaceParseError) => toks.any(|t| index_of(t, seen).is_none()),
+            (Some("f"), E::FaceParseError) => toks.any(|t| !face_token_ok(t, seen)),
             (Some("f"), E::FaceVertexOutOfBounds | E::InvalidPolygon) => {
                 let idx: Vec<Option<usize>> = toks.map(|t| index_of(t, seen)).collect();
                 idx.len() < 3 || idx.iter().any(|v| v.is_none_or(|v| v >= total))
@@ -169,6 +169,17 @@ fn index_of(tok: &str, seen: usize) -> Option<usize> {
         v if v > 0 => Some(v as usize - 1),
         v => seen.checked_sub(v.unsigned_abs()),
     }
+}
+
+/// Whether a face token has OBJ's shape: `v`, `v/vt`, `v//vn` or `v/vt/vn`, with integer
+/// parts and a valid vertex index (so `1/2/3/4` or `1/x` are caught, not only a bad `v`).
+fn face_token_ok(tok: &str, seen: usize) -> bool {
+    let parts: Vec<&str> = tok.split('/').collect();
+    parts.len() <= 3
+        && index_of(tok, seen).is_some()
+        && parts[1..]
+            .iter()
+            .all(|p| p.is_empty() || p.parse::<isize>().is_ok())
 }
 
 /// Writes `mesh` (validated by the caller) as OBJ text (1-based indices).

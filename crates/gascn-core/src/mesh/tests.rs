@@ -773,3 +773,11 @@ fn sampling_rejects_zero_samples_and_zero_area() {
     let c = sample_surface(&m, 2000, 0).unwrap();
     assert!(c.normals.unwrap().iter().all(|n| *n == [0.0, 0.0, 1.0]));
 }
+
+#[test]
+fn obj_face_tokens_with_extra_parts_name_their_line() {
+    let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1/2/3/4 2 3\n";
+    let err = read_mesh_bytes(text, MeshFormat::Obj, Path::new("extra.obj")).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("extra.obj") && msg.contains("line 5"), "{msg}");
+}

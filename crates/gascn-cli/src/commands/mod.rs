@@ -9,6 +9,7 @@ use std::path::PathBuf;
 mod cloud;
 mod data;
 mod model;
+mod plot;
 mod render;
 use std::process::ExitCode;
 
@@ -73,6 +74,30 @@ enum Command {
     /// ablations) or from a checkpoint, which holds its own configuration.
     #[command(after_help = EXIT_CODES)]
     ModelInfo(ModelInfoArgs),
+    /// Plot training and validation curves of training runs to PNG (the paper's Fig. 6).
+    ///
+    /// Reads RUN_DIR/log.jsonl of each run and writes train_loss.png (training loss against
+    /// the step; log scale when the losses span more than a decade) and val_metrics.png (val
+    /// CD-L1 ×1e3 and F-score against the epoch, two panels). One line per run, labelled by
+    /// the "name" in RUN_DIR/config.json or else the folder's name, so several runs (GASCN
+    /// and its ablation variants) compare on one chart. Files are written atomically.
+    #[command(after_help = EXIT_CODES)]
+    Plot(PlotArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlotArgs {
+    /// Run folders, each holding a log.jsonl written by the training loop.
+    #[arg(required = true, value_name = "RUN_DIR")]
+    runs: Vec<PathBuf>,
+    /// Folder for the PNGs (created if missing); default: the run folder when there is one
+    /// run, else the current folder.
+    #[arg(short = 'o', long, value_name = "OUT_DIR")]
+    out_dir: Option<PathBuf>,
+    /// Draw the training loss as a trailing moving average over N steps (the raw steps
+    /// faintly behind it); 0 or 1 draws the raw steps only.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    smooth: usize,
 }
 
 #[derive(Debug, Args)]
@@ -331,6 +356,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::Scan(a) => data::scan(&a),
         Command::DepthToCloud(a) => data::depth_to_cloud(&a),
         Command::ModelInfo(a) => model::model_info(&a),
+        Command::Plot(a) => plot::plot(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

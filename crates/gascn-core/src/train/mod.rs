@@ -1,6 +1,11 @@
-//! Training of the completion network. So far only the loss ([`loss`]): the paper's Eq. 16–17
-//! Chamfer objective with its form (L1 / L2) and the schedule of the fine-output weight α.
+//! Training of the completion network: the loss ([`loss`]: the paper's Eq. 16–17 Chamfer
+//! objective with its form and the schedule of the fine-output weight α), the run
+//! configuration ([`config`]) and the loop with its checkpoints and log ([`trainer`]).
 
+pub mod config;
 pub mod loss;
+pub mod trainer;
 
+pub use config::{LrDecay, ModelSpec, TrainConfig};
 pub use loss::{completion_loss, AlphaSchedule, LossConfig, LossForm, LossParts};
+pub use trainer::{EvalRecord, Progress, RunFile, StepRecord, Summary, TrainState, Trainer};

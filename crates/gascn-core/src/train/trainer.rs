@@ -1,0 +1,757 @@
+//! The training loop: Adam over the network's variables, a JSONL log, validation, and
+//! checkpoints from which a run resumes exactly where it stopped.
+//!
+//! # The run folder
+//! - `config.json` — [`RunFile`]: the dataset folder and the [`TrainConfig`].
+//! - `log.jsonl` — one JSON object per line, flushed per line: a [`StepRecord`] per optimiser
+//!   step (`"kind": "step"`) and an [`EvalRecord`] per validation (`"kind": "eval"`). Epochs
+//!   in the log are 1-based (the epoch in progress, or just completed for an eval line);
+//!   steps count optimiser steps from 1.
+//! - `last.safetensors` — the weights after the last completed epoch (or at a stop), with the
+//!   [`TrainState`] as JSON in its metadata under [`STATE_KEY`].
+//! - `optim-<step>.safetensors` — Adam's first and second moments (`m.<var>`, `v.<var>`)
+//!   at that step; `last.safetensors` names its file, older ones are deleted.
+//! - `best.safetensors` — the weights with the lowest validation CD-L1 so far.
+//!
+//! Every file is written to a temporary name and renamed, so a crash leaves the previous
+//! version. The optimiser file is written before `last.safetensors` refers to it, so the two
+//! always match.
+//!
+//! # Exact resume
+//! Adam is implemented here (tch's optimiser hides its moments), the data order,
+//! views, augmentation and resampling are pure functions of (seed, epoch, position), and the
+//! network has no run-time randomness, so a resumed run computes the same steps as an
+//! uninterrupted one: on the same device with the same thread count the weights are bit for
+//! bit the same. On resume the log is cut back to the checkpoint's step.
+
+use std::collections::BTreeMap;
+use std::fs::{self, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use tch::{nn, Device, Kind, Tensor};
+
+use crate::chamfer;
+use crate::cloud::Point3;
+use crate::data::{Augment, Batch, Dataset, FrameMode, Loader, LoaderConfig, Split, ViewChoice};
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use crate::model::checkpoint::read_metadata;
+use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig};
+
+use super::config::TrainConfig;
+use super::loss::completion_loss;
+
+/// `RUN_DIR/config.json`.
+pub const CONFIG_FILE: &str = "config.json";
+/// `RUN_DIR/log.jsonl`.
+pub const LOG_FILE: &str = "log.jsonl";
+/// `RUN_DIR/last.safetensors`.
+pub const LAST_FILE: &str = "last.safetensors";
+/// `RUN_DIR/best.safetensors`.
+pub const BEST_FILE: &str = "best.safetensors";
+/// Metadata key of the [`TrainState`] JSON in `last.safetensors`.
+pub const STATE_KEY: &str = "train.state";
+/// F-score threshold of the validation metrics, in the normalized frame.
+pub const EVAL_TAU: f64 = 0.01;
+
+/// What `config.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunFile {
+    /// The dataset folder.
+    pub data: PathBuf,
+    /// The training configuration.
+    pub train: TrainConfig,
+}
+
+/// Where a run stands; stored with every `last.safetensors`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TrainState {
+    /// Completed epochs (0-based index of the epoch in progress).
+    pub epoch: u64,
+    /// Batches of epoch `epoch` already done (non-zero only after a stop mid-epoch).
+    pub batch: usize,
+    /// Optimiser steps done.
+    pub step: u64,
+    /// Lowest validation CD-L1 so far.
+    pub best_cd_l1: Option<f64>,
+    /// The (1-based) epoch that reached it.
+    pub best_epoch: Option<u64>,
+    /// The seed of the run (weights and data).
+    pub seed: u64,
+    /// The optimiser file (in the run folder) holding Adam's moments at `step`.
+    pub optimizer: String,
+    /// Training time so far, over every session, seconds.
+    pub elapsed_s: f64,
+}
+
+/// One optimiser step, as logged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// The epoch in progress, 1-based.
+    pub epoch: u64,
+    /// The step, 1-based, counted over the whole run.
+    pub step: u64,
+    /// `coarse + α·fine`.
+    pub loss: f64,
+    /// Coarse Chamfer term.
+    pub coarse: f64,
+    /// Fine Chamfer term (unweighted).
+    pub fine: f64,
+    /// α at this step.
+    pub alpha: f64,
+    /// Learning rate at this step.
+    pub lr: f64,
+    /// Samples per second of this step (data loading included).
+    pub samples_per_s: f64,
+    /// Training time so far, seconds.
+    pub elapsed_s: f64,
+}
+
+/// One validation, as logged: means over the validation objects (view 0, no augmentation,
+/// the fine output against the ground truth in the normalized frame, τ = [`EVAL_TAU`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRecord {
+    /// The epoch just completed, 1-based.
+    pub epoch: u64,
+    /// Steps done.
+    pub step: u64,
+    /// Always `"val"`.
+    pub split: String,
+    /// Mean CD-L1.
+    pub cd_l1: f64,
+    /// Mean CD-L2.
+    pub cd_l2: f64,
+    /// Mean F-score at τ.
+    pub f_score: f64,
+    /// Objects evaluated.
+    pub objects: usize,
+    /// Training time so far, seconds.
+    pub elapsed_s: f64,
+}
+
+#[derive(Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum LogLine<'a> {
+    Step(&'a StepRecord),
+    Eval(&'a EvalRecord),
+}
+
+/// What [`Trainer::run`] reports as it goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// The loop starts: the total and already-done steps, for a progress bar.
+    Started {
+        /// Steps of the whole run.
+        total_steps: u64,
+        /// Steps already done (resume).
+        done_steps: u64,
+        /// Batches per epoch.
+        batches_per_epoch: usize,
+    },
+    /// A step finished.
+    Step(StepRecord),
+    /// A validation finished.
+    Eval(EvalRecord),
+    /// `last.safetensors` was written after this many completed epochs.
+    Checkpoint {
+        /// Completed epochs.
+        epoch: u64,
+        /// Steps done.
+        step: u64,
+    },
+}
+
+/// The outcome of [`Trainer::run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Completed epochs.
+    pub epochs: u64,
+    /// Steps done.
+    pub steps: u64,
+    /// Whether `stop` ended the run early.
+    pub stopped: bool,
+    /// The last step's record.
+    pub last_step: Option<StepRecord>,
+    /// The last validation of this session.
+    pub last_eval: Option<EvalRecord>,
+    /// Lowest validation CD-L1 of the run.
+    pub best_cd_l1: Option<f64>,
+    /// Training time over every session, seconds.
+    pub elapsed_s: f64,
+}
+
+/// A training run bound to its folder. See the [module docs](self).
+#[derive(Debug)]
+pub struct Trainer {
+    run: RunFile,
+    run_dir: PathBuf,
+    model_cfg: ModelConfig,
+    device: Device,
+    vs: nn::VarStore,
+    model: Gascn,
+    params: Vec<(String, Tensor)>,
+    moments: Vec<(Tensor, Tensor)>,
+    state: TrainState,
+    train: Dataset,
+    val: Option<Dataset>,
+}
+
+fn json_err(path: &Path, e: &serde_json::Error) -> Error {
+    Error::format(path, "JSON", e.to_string())
+}
+
+fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_vec_pretty(value).map_err(|e| json_err(path, &e))?;
+    write_atomic(path, |w| w.write_all(&text).map_err(|e| Error::io(path, e)))
+}
+
+/// The variables that take gradients, sorted by name.
+fn trainable(vs: &nn::VarStore) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> = vs
+        .variables()
+        .into_iter()
+        .filter(|(_, t)| t.requires_grad())
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+fn open_splits(data: &Path) -> Result<(Dataset, Option<Dataset>)> {
+    let train = Dataset::open(data, Split::Train)?;
+    // A dataset without a usable validation split trains without evaluation.
+    let val = Dataset::open(data, Split::Val).ok();
+    Ok((train, val))
+}
+
+fn setup_threads(cfg: &TrainConfig) {
+    if let Some(n) = cfg.threads {
+        tch::set_num_threads(i32::try_from(n).unwrap_or(i32::MAX));
+    }
+}
+
+impl Trainer {
+    /// Starts a new run of `config` on the dataset in `data_dir`, in `run_dir` (created; it
+    /// must not exist or be empty). Writes `config.json`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for an invalid config or a non-empty `run_dir`;
+    /// errors of [`Dataset::open`] for the training split; [`Error::Io`]; [`Error::Torch`].
+    pub fn new(
+        config: TrainConfig,
+        data_dir: impl Into<PathBuf>,
+        run_dir: impl Into<PathBuf>,
+    ) -> Result<Trainer> {
+        let data = data_dir.into();
+        let run_dir = run_dir.into();
+        config.validate()?;
+        if run_dir.exists()
+            && fs::read_dir(&run_dir)
+                .map_err(|e| Error::io(&run_dir, e))?
+                .next()
+                .is_some()
+        {
+            return Err(Error::invalid(
+                "run_dir",
+                format!(
+                    "{} exists and is not empty: resume it, or choose a new folder",
+                    run_dir.display()
+                ),
+            ));
+        }
+        let model_cfg = config.model.resolve()?;
+        let device = crate::device::parse_device(&config.device)?;
+        let (train, val) = open_splits(&data)?;
+        setup_threads(&config);
+        fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
+        tch::manual_seed(config.seed as i64);
+        let vs = nn::VarStore::new(device);
+        let model = Gascn::new(&vs.root(), &model_cfg)?;
+        let params = trainable(&vs);
+        let moments = params
+            .iter()
+            .map(|(_, p)| Ok((p.f_zeros_like()?, p.f_zeros_like()?)))
+            .collect::<Result<Vec<_>>>()?;
+        let state = TrainState {
+            seed: config.seed,
+            ..TrainState::default()
+        };
+        let run = RunFile {
+            data,
+            train: config,
+        };
+        write_json(&run_dir.join(CONFIG_FILE), &run)?;
+        // Start from an empty log.
+        write_atomic(&run_dir.join(LOG_FILE), |_| Ok(()))?;
+        Ok(Trainer {
+            run,
+            run_dir,
+            model_cfg,
+            device,
+            vs,
+            model,
+            params,
+            moments,
+            state,
+            train,
+            val,
+        })
+    }
+
+    /// Reopens the run in `run_dir` at its `last.safetensors` (weights, Adam's moments, the
+    /// position in the data) and cuts `log.jsonl` back to that step.
+    ///
+    /// # Errors
+    /// [`Error::Io`] / [`Error::Format`] for a missing or corrupt `config.json`,
+    /// `last.safetensors` or optimiser file (a run killed before its first checkpoint has
+    /// nothing to resume); errors of [`Dataset::open`].
+    pub fn resume(run_dir: impl Into<PathBuf>) -> Result<Trainer> {
+        let run_dir = run_dir.into();
+        let cfg_path = run_dir.join(CONFIG_FILE);
+        let bytes = fs::read(&cfg_path).map_err(|e| Error::io(&cfg_path, e))?;
+        let run: RunFile = serde_json::from_slice(&bytes).map_err(|e| json_err(&cfg_path, &e))?;
+        run.train.validate()?;
+        let device = crate::device::parse_device(&run.train.device)?;
+        let last = run_dir.join(LAST_FILE);
+        let meta = read_metadata(&last)?;
+        let state_json = meta
+            .get(STATE_KEY)
+            .ok_or_else(|| Error::format(&last, "safetensors", format!("no {STATE_KEY}")))?;
+        let state: TrainState =
+            serde_json::from_str(state_json).map_err(|e| json_err(&last, &e))?;
+        let (vs, model_cfg, model) = load_checkpoint(&last, device)?;
+        let params = trainable(&vs);
+        let optim_path = run_dir.join(&state.optimizer);
+        let mut stored: BTreeMap<String, Tensor> = Tensor::read_safetensors(&optim_path)
+            .map_err(|e| Error::format(&optim_path, "safetensors", e.to_string()))?
+            .into_iter()
+            .collect();
+        let moments = params
+            .iter()
+            .map(|(name, p)| {
+                let mut take = |prefix: &str| {
+                    let key = format!("{prefix}.{name}");
+                    let t = stored.remove(&key).ok_or_else(|| {
+                        Error::format(&optim_path, "safetensors", format!("{key} is missing"))
+                    })?;
+                    if t.size() != p.size() {
+                        return Err(Error::format(
+                            &optim_path,
+                            "safetensors",
+                            format!("{key}: shape {:?}, expected {:?}", t.size(), p.size()),
+                        ));
+                    }
+                    Ok(t.f_to_kind(Kind::Float)?.f_to(device)?)
+                };
+                Ok((take("m")?, take("v")?))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let (train, val) = open_splits(&run.data)?;
+        setup_threads(&run.train);
+        truncate_log(&run_dir.join(LOG_FILE), &state)?;
+        Ok(Trainer {
+            run,
+            run_dir,
+            model_cfg,
+            device,
+            vs,
+            model,
+            params,
+            moments,
+            state,
+            train,
+            val,
+        })
+    }
+
+    /// Changes the run's total epochs (e.g. to extend a finished run) and rewrites
+    /// `config.json`.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when `config.json` cannot be written.
+    pub fn set_epochs(&mut self, epochs: u64) -> Result<()> {
+        self.run.train.epochs = epochs;
+        write_json(&self.run_dir.join(CONFIG_FILE), &self.run)
+    }
+
+    /// The training configuration.
+    #[must_use]
+    pub fn config(&self) -> &TrainConfig {
+        &self.run.train
+    }
+
+    /// The network's configuration.
+    #[must_use]
+    pub fn model_config(&self) -> &ModelConfig {
+        &self.model_cfg
+    }
+
+    /// Where the run stands.
+    #[must_use]
+    pub fn state(&self) -> &TrainState {
+        &self.state
+    }
+
+    /// The network's variables.
+    #[must_use]
+    pub fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+
+    /// The device the run trains on.
+    #[must_use]
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
+    fn train_loader_config(&self) -> LoaderConfig {
+        let c = &self.run.train;
+        LoaderConfig {
+            batch_size: c.batch_size,
+            shuffle: true,
+            seed: c.seed,
+            views: ViewChoice::Random,
+            frame: FrameMode::Partial,
+            up: None,
+            augment: if c.augment {
+                Augment::TRAIN
+            } else {
+                Augment::NONE
+            },
+            partial_points: Some(c.partial_points),
+            complete_points: c.complete_points,
+            drop_last: false,
+        }
+    }
+
+    fn tensor(&self, flat: &[f32], b: usize, n: usize) -> Result<Tensor> {
+        Ok(Tensor::f_from_slice(flat)?
+            .f_view([b as i64, n as i64, 3])?
+            .f_to(self.device)?)
+    }
+
+    /// One Adam step with learning rate `lr`; `self.state.step` is the step number (≥ 1).
+    fn adam(&mut self, lr: f64) -> Result<()> {
+        let c = &self.run.train;
+        let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
+        let t = i32::try_from(self.state.step).unwrap_or(i32::MAX);
+        let bc1 = 1.0 - b1.powi(t);
+        let bc2 = 1.0 - b2.powi(t);
+        tch::no_grad(|| -> Result<()> {
+            for ((_, p), (m, v)) in self.params.iter_mut().zip(self.moments.iter_mut()) {
+                let g = p.grad();
+                if !g.defined() {
+                    continue;
+                }
+                let _ = m.f_mul_scalar_(b1)?;
+                let _ = m.f_add_(&g.f_mul_scalar(1.0 - b1)?)?;
+                let _ = v.f_mul_scalar_(b2)?;
+                let _ = v.f_add_(&g.f_mul(&g)?.f_mul_scalar(1.0 - b2)?)?;
+                let denom = v.f_div_scalar(bc2)?.f_sqrt()?.f_add_scalar(eps)?;
+                let update = m.f_div(&denom)?.f_mul_scalar(lr / bc1)?;
+                let _ = p.f_sub_(&update)?;
+            }
+            Ok(())
+        })
+    }
+
+    fn step(&mut self, batch: &Batch, lr: f64) -> Result<(f64, f64, f64, f64)> {
+        let (flat, n) = batch.stacked_partials()?;
+        let input = self.tensor(&flat, batch.len(), n)?;
+        let (flat, m) = batch.stacked_completes()?;
+        let gt = self.tensor(&flat, batch.len(), m)?;
+        let out = self.model.forward(&input, None)?;
+        let parts = completion_loss(
+            &out.coarse,
+            &out.fine,
+            &gt,
+            &self.run.train.loss,
+            self.state.step,
+        )?;
+        for (_, p) in &mut self.params {
+            p.zero_grad();
+        }
+        parts.total.f_backward()?;
+        self.state.step += 1;
+        self.adam(lr)?;
+        let total = parts.coarse + parts.alpha * parts.fine;
+        Ok((total, parts.coarse, parts.fine, parts.alpha))
+    }
+
+    /// Validation metrics of the current weights, `None` without a validation split.
+    ///
+    /// # Errors
+    /// Data, model and metric errors.
+    pub fn evaluate(&self) -> Result<Option<(chamfer::Metrics, usize)>> {
+        let Some(val) = &self.val else {
+            return Ok(None);
+        };
+        let c = &self.run.train;
+        let loader = Loader::new(
+            val,
+            LoaderConfig {
+                batch_size: c.batch_size,
+                shuffle: false,
+                seed: c.seed,
+                views: ViewChoice::Fixed(0),
+                frame: FrameMode::Partial,
+                up: None,
+                augment: Augment::NONE,
+                partial_points: Some(c.partial_points),
+                complete_points: None,
+                drop_last: false,
+            },
+        )?;
+        let limit = c.val_limit.unwrap_or(usize::MAX);
+        let (mut l1, mut l2, mut f, mut count) = (0.0, 0.0, 0.0, 0usize);
+        for batch in loader.epoch(0) {
+            if count >= limit {
+                break;
+            }
+            let mut batch = batch?;
+            batch.samples.truncate(limit - count);
+            let (flat, n) = batch.stacked_partials()?;
+            let input = self.tensor(&flat, batch.len(), n)?;
+            let fine = tch::no_grad(|| self.model.forward(&input, None))?.fine;
+            let nf = fine.size()[1] as usize;
+            let fine = fine
+                .f_to(Device::Cpu)?
+                .f_to_kind(Kind::Float)?
+                .f_contiguous()?
+                .f_reshape([-1])?;
+            let values = Vec::<f32>::try_from(&fine)?;
+            for (i, s) in batch.samples.iter().enumerate() {
+                let pred: Vec<Point3> = values[i * nf * 3..(i + 1) * nf * 3]
+                    .chunks_exact(3)
+                    .map(|p| [p[0], p[1], p[2]])
+                    .collect();
+                let m = chamfer::metrics(&pred, &s.complete, EVAL_TAU)?;
+                l1 += m.cd_l1;
+                l2 += m.cd_l2;
+                f += m.f_score;
+                count += 1;
+            }
+        }
+        if count == 0 {
+            return Ok(None);
+        }
+        let k = count as f64;
+        Ok(Some((
+            chamfer::Metrics {
+                cd_l1: l1 / k,
+                cd_l2: l2 / k,
+                f_score: f / k,
+                precision: f64::NAN,
+                recall: f64::NAN,
+                tau: EVAL_TAU,
+                n_pred: 0,
+                n_gt: 0,
+            },
+            count,
+        )))
+    }
+
+    /// Writes the optimiser file, then `last.safetensors` naming it, then deletes older
+    /// optimiser files.
+    fn save_last(&mut self) -> Result<()> {
+        let name = format!("optim-{:010}.safetensors", self.state.step);
+        let path = self.run_dir.join(&name);
+        let mut tensors: Vec<(String, Tensor)> = Vec::with_capacity(2 * self.params.len());
+        for ((pname, _), (m, v)) in self.params.iter().zip(&self.moments) {
+            tensors.push((format!("m.{pname}"), m.f_to(Device::Cpu)?));
+            tensors.push((format!("v.{pname}"), v.f_to(Device::Cpu)?));
+        }
+        let tmp = self
+            .run_dir
+            .join(format!(".{name}.tmp-{}", std::process::id()));
+        Tensor::write_safetensors(&tensors, &tmp)
+            .map_err(|e| Error::format(&tmp, "safetensors", e.to_string()))?;
+        fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+        self.state.optimizer = name.clone();
+        let state = serde_json::to_string(&self.state).map_err(|e| json_err(&path, &e))?;
+        let extra = BTreeMap::from([(STATE_KEY.to_string(), state)]);
+        save_checkpoint(
+            self.run_dir.join(LAST_FILE),
+            &self.vs,
+            &self.model_cfg,
+            &extra,
+        )?;
+        for entry in fs::read_dir(&self.run_dir).map_err(|e| Error::io(&self.run_dir, e))? {
+            let entry = entry.map_err(|e| Error::io(&self.run_dir, e))?;
+            let file = entry.file_name().to_string_lossy().into_owned();
+            if file.starts_with("optim-") && file.ends_with(".safetensors") && file != name {
+                fs::remove_file(entry.path()).map_err(|e| Error::io(entry.path(), e))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Trains until `config.epochs` epochs are done or `stop` is set (checked between steps:
+    /// the step in progress finishes, `last.safetensors` is saved, and the run returns with
+    /// [`Summary::stopped`]). Checkpoints after every epoch; validates every `eval_every`
+    /// epochs and keeps `best.safetensors`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for an empty training split; data, model, loss and I/O
+    /// errors.
+    pub fn run(
+        &mut self,
+        progress: &mut dyn FnMut(&Progress),
+        stop: &AtomicBool,
+    ) -> Result<Summary> {
+        let epochs = self.run.train.epochs;
+        let eval_every = self.run.train.eval_every;
+        // The loader borrows the training split; a clone keeps `self` free for the steps.
+        let train = self.train.clone();
+        let loader = Loader::new(&train, self.train_loader_config())?;
+        let nb = loader.batches_per_epoch();
+        if nb == 0 {
+            return Err(Error::invalid("data", "the training split has no samples"));
+        }
+        progress(&Progress::Started {
+            total_steps: epochs * nb as u64,
+            done_steps: self.state.step,
+            batches_per_epoch: nb,
+        });
+        let log_path = self.run_dir.join(LOG_FILE);
+        let mut log = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| Error::io(&log_path, e))?;
+        let mut append = |line: &LogLine| -> Result<()> {
+            let mut text = serde_json::to_string(line).map_err(|e| json_err(&log_path, &e))?;
+            text.push('\n');
+            log.write_all(text.as_bytes())
+                .and_then(|()| log.flush())
+                .map_err(|e| Error::io(&log_path, e))
+        };
+        let session = Instant::now();
+        let base_elapsed = self.state.elapsed_s;
+        let elapsed = |s: &Instant| base_elapsed + s.elapsed().as_secs_f64();
+        let mut summary = Summary {
+            epochs: self.state.epoch,
+            steps: self.state.step,
+            stopped: false,
+            last_step: None,
+            last_eval: None,
+            best_cd_l1: self.state.best_cd_l1,
+            elapsed_s: base_elapsed,
+        };
+        'epochs: while self.state.epoch < epochs {
+            let e = self.state.epoch;
+            let lr = self.run.train.lr_at(e);
+            let skip = self.state.batch;
+            for (i, batch) in loader.epoch(e).enumerate().skip(skip) {
+                if stop.load(Ordering::SeqCst) {
+                    summary.stopped = true;
+                    break 'epochs;
+                }
+                let t0 = Instant::now();
+                let batch = batch?;
+                let (loss, coarse, fine, alpha) = self.step(&batch, lr)?;
+                self.state.batch = i + 1;
+                let record = StepRecord {
+                    epoch: e + 1,
+                    step: self.state.step,
+                    loss,
+                    coarse,
+                    fine,
+                    alpha,
+                    lr,
+                    samples_per_s: batch.len() as f64 / t0.elapsed().as_secs_f64().max(1e-9),
+                    elapsed_s: elapsed(&session),
+                };
+                append(&LogLine::Step(&record))?;
+                progress(&Progress::Step(record.clone()));
+                summary.last_step = Some(record);
+            }
+            if eval_every > 0 && (e + 1) % eval_every == 0 {
+                if let Some((m, objects)) = self.evaluate()? {
+                    let record = EvalRecord {
+                        epoch: e + 1,
+                        step: self.state.step,
+                        split: "val".into(),
+                        cd_l1: m.cd_l1,
+                        cd_l2: m.cd_l2,
+                        f_score: m.f_score,
+                        objects,
+                        elapsed_s: elapsed(&session),
+                    };
+                    append(&LogLine::Eval(&record))?;
+                    if self.state.best_cd_l1.is_none_or(|b| m.cd_l1 < b) {
+                        self.state.best_cd_l1 = Some(m.cd_l1);
+                        self.state.best_epoch = Some(e + 1);
+                        let extra = BTreeMap::from([
+                            ("train.epoch".to_string(), (e + 1).to_string()),
+                            ("train.step".to_string(), self.state.step.to_string()),
+                            ("train.cd_l1".to_string(), m.cd_l1.to_string()),
+                        ]);
+                        save_checkpoint(
+                            self.run_dir.join(BEST_FILE),
+                            &self.vs,
+                            &self.model_cfg,
+                            &extra,
+                        )?;
+                    }
+                    progress(&Progress::Eval(record.clone()));
+                    summary.last_eval = Some(record);
+                }
+            }
+            self.state.epoch += 1;
+            self.state.batch = 0;
+            self.state.elapsed_s = elapsed(&session);
+            self.save_last()?;
+            progress(&Progress::Checkpoint {
+                epoch: self.state.epoch,
+                step: self.state.step,
+            });
+        }
+        if summary.stopped {
+            self.state.elapsed_s = elapsed(&session);
+            self.save_last()?;
+        }
+        summary.epochs = self.state.epoch;
+        summary.steps = self.state.step;
+        summary.best_cd_l1 = self.state.best_cd_l1;
+        summary.elapsed_s = self.state.elapsed_s.max(elapsed(&session));
+        Ok(summary)
+    }
+}
+
+/// Cuts the log back to the lines of `state`: steps up to `state.step`, evaluations of
+/// completed epochs; a torn last line is dropped.
+fn truncate_log(path: &Path, state: &TrainState) -> Result<()> {
+    let text = match fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(Error::io(path, e)),
+    };
+    let mut kept = String::new();
+    for line in text.lines() {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        let step = v["step"].as_u64().unwrap_or(u64::MAX);
+        let epoch = v["epoch"].as_u64().unwrap_or(u64::MAX);
+        let keep = match v["kind"].as_str() {
+            Some("step") => step <= state.step,
+            Some("eval") => step <= state.step && epoch <= state.epoch,
+            _ => false,
+        };
+        if keep {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    write_atomic(path, |w| {
+        w.write_all(kept.as_bytes()).map_err(|e| Error::io(path, e))
+    })
+}
+
+#[cfg(test)]
+#[path = "trainer_tests.rs"]
+mod tests;

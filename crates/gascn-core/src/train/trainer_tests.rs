@@ -1,0 +1,230 @@
+#![allow(clippy::unwrap_used)]
+
+use super::*;
+use crate::camera::NoisePreset;
+use crate::data::make::{make_dataset, MakeConfig, Source, SplitFractions};
+use crate::shapes::Category;
+use crate::train::config::ModelSpec;
+
+/// 2 categories × 4 objects (3 train, 1 val each), 2 views, 256 points.
+fn tiny_dataset(dir: &Path) {
+    let cfg = MakeConfig {
+        source: Source::Procedural {
+            categories: vec![Category::Bottle, Category::Jar],
+            per_category: 4,
+        },
+        complete_points: 256,
+        views: 2,
+        noise: NoisePreset::Off,
+        fractions: SplitFractions {
+            val: 0.25,
+            test: 0.0,
+        },
+        ..MakeConfig::default()
+    };
+    make_dataset(&cfg, dir, &|_, _| {}).unwrap();
+}
+
+fn tiny_config(epochs: u64) -> TrainConfig {
+    TrainConfig {
+        model: ModelSpec::Preset("tiny".into()),
+        epochs,
+        batch_size: 2,
+        lr: 1e-3,
+        partial_points: 64,
+        device: "cpu".into(),
+        threads: Some(1),
+        ..TrainConfig::default()
+    }
+}
+
+fn weights(t: &Trainer) -> BTreeMap<String, Vec<f32>> {
+    t.var_store()
+        .variables()
+        .into_iter()
+        .map(|(k, v)| (k, Vec::<f32>::try_from(&v.reshape([-1])).unwrap()))
+        .collect()
+}
+
+fn no_temp_files(dir: &Path) {
+    for e in fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "temporary file left: {name}");
+    }
+}
+
+#[test]
+fn short_run_lowers_val_cd_and_writes_the_run_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let run = tmp.path().join("run");
+    let mut t = Trainer::new(tiny_config(8), &data, &run).unwrap();
+    let (before, n) = t.evaluate().unwrap().unwrap();
+    assert_eq!(n, 2);
+    let mut checkpoints = 0;
+    let s = t
+        .run(
+            &mut |p| {
+                if matches!(p, Progress::Checkpoint { .. }) {
+                    checkpoints += 1;
+                }
+            },
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+    assert_eq!(checkpoints, 8);
+    assert_eq!((s.epochs, s.steps, s.stopped), (8, 24, false));
+    let after = s.last_eval.unwrap().cd_l1;
+    assert!(
+        after < before.cd_l1,
+        "val CD-L1 {} -> {after}",
+        before.cd_l1
+    );
+    for f in [CONFIG_FILE, LOG_FILE, LAST_FILE, BEST_FILE] {
+        assert!(run.join(f).is_file(), "{f}");
+    }
+    let log = fs::read_to_string(run.join(LOG_FILE)).unwrap();
+    let lines: Vec<serde_json::Value> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.iter().filter(|v| v["kind"] == "step").count(), 24);
+    assert_eq!(lines.iter().filter(|v| v["kind"] == "eval").count(), 8);
+    no_temp_files(&run);
+    // Exactly one optimiser file survives.
+    let optim = fs::read_dir(&run)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("optim-")
+        })
+        .count();
+    assert_eq!(optim, 1);
+    // A second run into the same folder is refused.
+    let err = Trainer::new(tiny_config(1), &data, &run).unwrap_err();
+    assert!(err.to_string().contains("not empty"), "{err}");
+}
+
+#[test]
+fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let never = AtomicBool::new(false);
+
+    let mut full = Trainer::new(tiny_config(3), &data, tmp.path().join("full")).unwrap();
+    full.run(&mut |_| {}, &never).unwrap();
+
+    // Two epochs, then resume to three.
+    let split = tmp.path().join("split");
+    Trainer::new(tiny_config(2), &data, &split)
+        .unwrap()
+        .run(&mut |_| {}, &never)
+        .unwrap();
+    let mut resumed = Trainer::resume(&split).unwrap();
+    assert_eq!(resumed.state().epoch, 2);
+    resumed.set_epochs(3).unwrap();
+    resumed.run(&mut |_| {}, &never).unwrap();
+    assert_eq!(weights(&full), weights(&resumed));
+
+    // Stopped mid-epoch (after step 4 of 9), then resumed.
+    let stopped = tmp.path().join("stopped");
+    let stop = AtomicBool::new(false);
+    let s = Trainer::new(tiny_config(3), &data, &stopped)
+        .unwrap()
+        .run(
+            &mut |p| {
+                if let Progress::Step(r) = p {
+                    if r.step == 4 {
+                        stop.store(true, Ordering::SeqCst);
+                    }
+                }
+            },
+            &stop,
+        )
+        .unwrap();
+    assert!(s.stopped);
+    assert_eq!((s.steps, s.epochs), (4, 1));
+    let mut again = Trainer::resume(&stopped).unwrap();
+    assert_eq!((again.state().epoch, again.state().batch), (1, 1));
+    again.run(&mut |_| {}, &never).unwrap();
+    assert_eq!(weights(&full), weights(&again));
+    no_temp_files(&stopped);
+
+    // The logs agree line for line except for timings.
+    let strip = |dir: &Path| -> Vec<serde_json::Value> {
+        fs::read_to_string(dir.join(LOG_FILE))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("elapsed_s");
+                v.as_object_mut().unwrap().remove("samples_per_s");
+                v
+            })
+            .collect()
+    };
+    let reference = strip(&tmp.path().join("full"));
+    assert_eq!(reference.len(), 9 + 3);
+    assert_eq!(reference, strip(&split));
+    assert_eq!(reference, strip(&stopped));
+}
+
+#[test]
+fn resume_cuts_the_log_back_to_the_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let run = tmp.path().join("run");
+    Trainer::new(tiny_config(1), &data, &run)
+        .unwrap()
+        .run(&mut |_| {}, &AtomicBool::new(false))
+        .unwrap();
+    // Lines of steps after the checkpoint (a killed run) and a torn line.
+    let mut log = OpenOptions::new()
+        .append(true)
+        .open(run.join(LOG_FILE))
+        .unwrap();
+    writeln!(log, r#"{{"kind":"step","epoch":2,"step":4,"loss":1.0}}"#).unwrap();
+    write!(log, r#"{{"kind":"step","ep"#).unwrap();
+    drop(log);
+    let t = Trainer::resume(&run).unwrap();
+    assert_eq!(t.state().step, 3);
+    let text = fs::read_to_string(run.join(LOG_FILE)).unwrap();
+    assert_eq!(text.lines().count(), 4, "{text}");
+    assert!(Trainer::resume(tmp.path().join("nothing")).is_err());
+}
+
+#[test]
+fn config_round_trips_and_validates() {
+    let c = tiny_config(5);
+    let text = serde_json::to_string(&c).unwrap();
+    assert_eq!(serde_json::from_str::<TrainConfig>(&text).unwrap(), c);
+    let minimal: TrainConfig = serde_json::from_str(r#"{"epochs": 3}"#).unwrap();
+    assert_eq!(minimal.batch_size, 32);
+    assert_eq!(minimal.model, ModelSpec::Preset("small".into()));
+    assert!((minimal.lr_at(0) - 1e-4).abs() < 1e-15);
+    assert!((minimal.lr_at(40) - 0.7e-4).abs() < 1e-15);
+    let full = TrainConfig {
+        model: ModelSpec::Config(Box::new(ModelConfig::tiny())),
+        ..c.clone()
+    };
+    let text = serde_json::to_string(&full).unwrap();
+    assert_eq!(serde_json::from_str::<TrainConfig>(&text).unwrap(), full);
+    assert!(TrainConfig {
+        batch_size: 0,
+        ..c.clone()
+    }
+    .validate()
+    .is_err());
+    assert!(TrainConfig {
+        model: ModelSpec::Preset("huge".into()),
+        ..c
+    }
+    .validate()
+    .is_err());
+}

@@ -10,6 +10,7 @@ mod cloud;
 mod data;
 mod model;
 mod render;
+mod train;
 use std::process::ExitCode;
 
 /// Exit status for a failed command (bad input file, I/O error); usage errors exit with 2.
@@ -73,6 +74,69 @@ enum Command {
     /// ablations) or from a checkpoint, which holds its own configuration.
     #[command(after_help = EXIT_CODES)]
     ModelInfo(ModelInfoArgs),
+    /// Train a network on a dataset (PCN layout, e.g. from make-dataset), or resume a run.
+    ///
+    /// The run folder gets config.json, log.jsonl (one JSON line per step and per
+    /// validation), last.safetensors (after every epoch, with the optimiser state, so
+    /// --resume continues exactly) and best.safetensors (lowest validation CD-L1). Ctrl-C
+    /// finishes the current step, saves last.safetensors and exits; a second Ctrl-C exits at
+    /// once.
+    #[command(after_help = EXIT_CODES)]
+    Train(TrainArgs),
+}
+
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// Dataset folder (PCN layout with train/ and, for validation, val/).
+    #[arg(long, value_name = "DIR", required_unless_present = "resume")]
+    data: Option<PathBuf>,
+    /// Run folder to create (must not exist or be empty).
+    #[arg(
+        long,
+        value_name = "RUN_DIR",
+        required_unless_present = "resume",
+        conflicts_with = "resume"
+    )]
+    out: Option<PathBuf>,
+    /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads"])]
+    resume: Option<PathBuf>,
+    /// Network preset: paper, bottle, small, tiny, pcn.
+    #[arg(long, value_parser = ["paper", "bottle", "small", "tiny", "pcn"])]
+    preset: Option<String>,
+    /// Total epochs of the run (default 100 for a new run; on --resume, the run's own).
+    #[arg(long)]
+    epochs: Option<u64>,
+    /// Samples per step [default: 32].
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Initial learning rate (decays ×0.7 every 40 epochs) [default: 1e-4].
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Device: auto, cpu, cuda, cuda:N [default: auto].
+    #[arg(long)]
+    device: Option<String>,
+    /// Seed of the weights and of every data choice [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Points each partial is resampled to [default: 2048].
+    #[arg(long)]
+    partial_points: Option<usize>,
+    /// Validate every this many epochs, 0 = never [default: 1].
+    #[arg(long)]
+    eval_every: Option<u64>,
+    /// Validate on at most this many objects [default: 200].
+    #[arg(long)]
+    val_limit: Option<usize>,
+    /// Train without augmentation (rotation about up, ±5 % scale).
+    #[arg(long)]
+    no_augment: bool,
+    /// libtorch threads (default: libtorch's choice).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the summary as JSON (and no progress bar).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -331,6 +395,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::Scan(a) => data::scan(&a),
         Command::DepthToCloud(a) => data::depth_to_cloud(&a),
         Command::ModelInfo(a) => model::model_info(&a),
+        Command::Train(a) => train::train(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

@@ -208,7 +208,7 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&self.beta1) || !(0.0..1.0).contains(&self.beta2) {
             return Err(Error::invalid("beta", "β₁ and β₂ must be in [0, 1)"));
         }
-        if !(self.eps > 0.0) {
+        if self.eps.is_nan() || self.eps <= 0.0 {
             return Err(Error::invalid("eps", "must be positive"));
         }
         if self.partial_points == 0 || self.complete_points == Some(0) {

@@ -669,7 +669,7 @@ impl Trainer {
                 progress(&Progress::Step(record.clone()));
                 summary.last_step = Some(record);
             }
-            if eval_every > 0 && (e + 1) % eval_every == 0 {
+            if eval_every > 0 && (e + 1).is_multiple_of(eval_every) {
                 if let Some((m, objects)) = self.evaluate()? {
                     let record = EvalRecord {
                         epoch: e + 1,

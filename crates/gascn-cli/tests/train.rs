@@ -1,0 +1,174 @@
+//! End-to-end tests of `gascn-cli train`.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON output")
+}
+
+fn dataset(dir: &Path) {
+    let out = cli(&[
+        "make-dataset",
+        "--procedural",
+        "--out",
+        dir.to_str().unwrap(),
+        "--per-category",
+        "4",
+        "--views",
+        "2",
+        "--points",
+        "256",
+        "--categories",
+        "bottle,jar",
+        "--split",
+        "0.5,0.25,0.25",
+        "--noise",
+        "off",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+const TINY: &[&str] = &[
+    "--preset",
+    "tiny",
+    "--batch",
+    "2",
+    "--partial-points",
+    "64",
+    "--device",
+    "cpu",
+    "--threads",
+    "1",
+    "--lr",
+    "1e-3",
+];
+
+fn log(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("every log line is JSON"))
+        .collect()
+}
+
+fn steps_consistent(lines: &[serde_json::Value]) {
+    let steps: Vec<u64> = lines
+        .iter()
+        .filter(|v| v["kind"] == "step")
+        .map(|v| v["step"].as_u64().unwrap())
+        .collect();
+    assert_eq!(steps, (1..=steps.len() as u64).collect::<Vec<_>>());
+}
+
+#[test]
+fn trains_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    let mut args = vec!["train", "--data", d, "--out", r, "--epochs", "2", "--json"];
+    args.extend_from_slice(TINY);
+    let s = ok(&cli(&args));
+    assert_eq!(s["epochs"], 2);
+    assert_eq!(s["stopped"], false);
+    for f in [
+        "config.json",
+        "log.jsonl",
+        "last.safetensors",
+        "best.safetensors",
+    ] {
+        assert!(run.join(f).is_file(), "{f}");
+    }
+    let lines = log(&run);
+    steps_consistent(&lines);
+    assert_eq!(lines.iter().filter(|v| v["kind"] == "eval").count(), 2);
+    // Refused: the run folder exists.
+    let again = cli(&args);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    // Resume to three epochs.
+    let s = ok(&cli(&["train", "--resume", r, "--epochs", "3", "--json"]));
+    assert_eq!(s["epochs"], 3);
+    assert_eq!(s["steps"], 6);
+    let lines = log(&run);
+    steps_consistent(&lines);
+    assert_eq!(lines.iter().filter(|v| v["kind"] == "eval").count(), 3);
+    // Clear errors.
+    let missing = cli(&["train", "--data", "/no/such/dir", "--out", r]);
+    assert_eq!(missing.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("does not exist"));
+    assert_eq!(cli(&["train", "--epochs", "1"]).status.code(), Some(2));
+    let nothing = cli(&[
+        "train",
+        "--resume",
+        tmp.path().join("none").to_str().unwrap(),
+    ]);
+    assert_eq!(nothing.status.code(), Some(1));
+}
+
+#[test]
+fn a_killed_run_resumes_to_completion() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    let mut args = vec![
+        "train", "--data", d, "--out", r, "--epochs", "200", "--json",
+    ];
+    args.extend_from_slice(TINY);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !run.join("last.safetensors").is_file() {
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // Finish a short run from wherever it was killed.
+    let s = ok(&cli(&["train", "--resume", r, "--epochs", "4", "--json"]));
+    let epochs = s["epochs"].as_u64().unwrap();
+    assert!(epochs >= 4, "{s}");
+    let lines = log(&run);
+    steps_consistent(&lines);
+    let last_step = lines.iter().rev().find(|v| v["kind"] == "step").unwrap();
+    assert_eq!(last_step["step"], s["steps"]);
+    let evals: Vec<u64> = lines
+        .iter()
+        .filter(|v| v["kind"] == "eval")
+        .map(|v| v["epoch"].as_u64().unwrap())
+        .collect();
+    assert_eq!(evals, (1..=epochs).collect::<Vec<_>>());
+    for e in std::fs::read_dir(&run).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp"), "{name}");
+    }
+    assert!(run.join("best.safetensors").is_file());
+}

@@ -42,7 +42,7 @@ fn opt_number_or_nan<'de, D: Deserializer<'de>>(
 /// One optimisation step (`"kind":"step"`): the training loss and its parts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepRecord {
-    /// Epoch the step belongs to, from 0.
+    /// The epoch in progress, 1-based.
     pub epoch: u64,
     /// Global step number (counted across epochs).
     pub step: u64,
@@ -97,7 +97,7 @@ pub struct StepRecord {
 /// clouds' units (unscaled: CD-L1 is usually shown ×1e3, CD-L2 ×1e4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalRecord {
-    /// Epoch after which the evaluation ran, from 0.
+    /// The epoch just completed, 1-based.
     pub epoch: u64,
     /// Global step at which it ran.
     pub step: u64,
@@ -112,6 +112,9 @@ pub struct EvalRecord {
     /// Mean F-score at the evaluation's threshold τ.
     #[serde(deserialize_with = "number_or_nan")]
     pub f_score: f64,
+    /// Objects evaluated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objects: Option<usize>,
     /// Seconds since the run started.
     #[serde(
         default,
@@ -319,6 +322,7 @@ mod tests {
                 cd_l1: 0.012,
                 cd_l2: 0.0004,
                 f_score: 0.61,
+                objects: None,
                 elapsed_s: Some(40.1),
             }]
         );

@@ -36,6 +36,7 @@ pub mod knn;
 pub mod mesh;
 pub mod model;
 pub mod render;
+pub mod seed;
 pub mod shapes;
 pub mod train;
 

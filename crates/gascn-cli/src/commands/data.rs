@@ -144,9 +144,11 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         up,
         viewpoints: viewpoints(a.elevation.as_deref(), up)?,
     };
-    let total = make::plan(&config)?.len();
-    let bar = progress_bar(total as u64, "objects");
-    let summary = make::make_dataset(&config, &a.out, &|done, _| bar.set_position(done as u64))?;
+    let bar = progress_bar(0, "objects");
+    let summary = make::make_dataset(&config, &a.out, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
     bar.finish_and_clear();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

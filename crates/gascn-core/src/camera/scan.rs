@@ -141,11 +141,9 @@ pub fn bounding_radius(mesh: &TriMesh) -> f64 {
 /// A per-view sensor seed: the scan seed and view index mixed by SplitMix64's finaliser, so
 /// neighbouring seeds and views get unrelated streams.
 fn view_seed(seed: u64, view: usize) -> u64 {
-    let mut z = seed
-        ^ (view as u64)
+    crate::seed::finalize(
+        seed ^ (view as u64)
             .wrapping_add(1)
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    )
 }

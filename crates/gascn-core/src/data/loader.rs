@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use crate::cloud::Point3;
 use crate::error::{Error, Result};
+use crate::seed::mix;
 
 use super::frame::{FrameMode, Normalization, UpAxis};
 use super::reader::Dataset;
@@ -395,16 +396,4 @@ pub fn resample(points: &[Point3], n: usize, rng: &mut ChaCha8Rng) -> Vec<Point3
         }
     }
     idx.into_iter().map(|i| points[i]).collect()
-}
-
-/// A fixed 64-bit mix (SplitMix64 finaliser) of a seed and two counters, so every sample's
-/// randomness is independent of thread scheduling and of std's randomized hasher.
-#[must_use]
-pub fn mix(seed: u64, a: u64, b: u64) -> u64 {
-    let mut z = seed
-        ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(31);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }

@@ -25,7 +25,7 @@ use crate::shapes::{self, Category};
 
 use super::frame::UpAxis;
 use super::layout::{DatasetMeta, DatasetWriter, Split, ViewRecord, ViewsFile};
-use super::loader::mix;
+use crate::seed::mix;
 
 /// Where the objects come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -157,11 +157,8 @@ pub struct MakeSummary {
     pub seconds: f64,
 }
 
-/// Stable 64-bit FNV-1a of a string (seeds must not depend on std's randomized hasher).
 fn fnv(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
+    crate::seed::fnv1a(s.as_bytes())
 }
 
 /// Splits one category's sorted model list by a seeded shuffle. Every split of a category

@@ -274,22 +274,7 @@ impl FromStr for Category {
     }
 }
 
-/// FNV-1a 64 of `bytes`: a fixed, platform-independent hash (std's hasher is randomized).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    bytes
-        .iter()
-        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
-}
-
-/// SplitMix64 finalizer: spreads nearby seeds (0, 1, 2, ...) over unrelated streams.
-fn mix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    x ^ (x >> 31)
-}
+use crate::seed::{fnv1a, splitmix64 as mix};
 
 /// The random stream of one `(category, seed)` pair.
 fn rng_for(category: Category, seed: u64) -> ChaCha8Rng {

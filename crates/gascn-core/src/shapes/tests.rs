@@ -178,14 +178,6 @@ fn generate_many_matches_generate_and_is_stable() {
     assert_ne!(many[0], many[1]);
 }
 
-/// Pinned values of the fixed hashes: a change here changes every dataset built from seeds.
-#[test]
-fn seed_hashes_are_pinned() {
-    assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
-    assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
-    assert_eq!(mix(0), 0xe220_a839_7b1d_cdaf);
-}
-
 #[test]
 fn open_vessels_have_an_inside() {
     for c in Category::ALL.into_iter().filter(|c| c.is_open_vessel()) {

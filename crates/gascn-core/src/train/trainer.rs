@@ -178,8 +178,14 @@ fn trainable(vs: &nn::VarStore) -> Vec<(String, Tensor)> {
 
 fn open_splits(data: &Path) -> Result<(Dataset, Option<Dataset>)> {
     let train = Dataset::open(data, Split::Train)?;
-    // A dataset without a usable validation split trains without evaluation.
-    let val = Dataset::open(data, Split::Val).ok();
+    // A dataset without a validation split (no val/ or valid/ folder) trains without
+    // evaluation; a validation split that exists but cannot be read is an error, not a run
+    // that silently never validates.
+    let val = if Split::Val.dir(data).is_dir() {
+        Some(Dataset::open(data, Split::Val)?)
+    } else {
+        None
+    };
     Ok((train, val))
 }
 

@@ -228,3 +228,20 @@ fn config_round_trips_and_validates() {
     .validate()
     .is_err());
 }
+
+#[test]
+fn an_unreadable_val_split_is_an_error_not_a_run_without_validation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    // The val/ folder stays, but the index no longer lists its objects.
+    let index = data.join("PCN.json");
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&index).unwrap()).unwrap();
+    for c in json.as_array_mut().unwrap() {
+        c["val"] = serde_json::json!([]);
+    }
+    std::fs::write(&index, json.to_string()).unwrap();
+    let err = Trainer::new(tiny_config(1), &data, &tmp.path().join("run")).unwrap_err();
+    assert!(err.to_string().contains("split `val`"), "{err}");
+}

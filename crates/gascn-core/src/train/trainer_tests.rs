@@ -242,6 +242,6 @@ fn an_unreadable_val_split_is_an_error_not_a_run_without_validation() {
         c["val"] = serde_json::json!([]);
     }
     std::fs::write(&index, json.to_string()).unwrap();
-    let err = Trainer::new(tiny_config(1), &data, &tmp.path().join("run")).unwrap_err();
+    let err = Trainer::new(tiny_config(1), &data, tmp.path().join("run")).unwrap_err();
     assert!(err.to_string().contains("split `val`"), "{err}");
 }

@@ -11,41 +11,14 @@ use gascn_core::camera::{
 };
 use gascn_core::TriMesh;
 
-/// A UV sphere of radius `r`: `2 · segments · (rings − 1)` triangles.
-fn uv_sphere(r: f32, rings: u32, segments: u32) -> TriMesh {
-    let mut vertices = vec![[0.0, 0.0, r]];
-    for i in 1..rings {
-        let theta = std::f32::consts::PI * i as f32 / rings as f32;
-        for j in 0..segments {
-            let phi = std::f32::consts::TAU * j as f32 / segments as f32;
-            vertices.push([
-                r * theta.sin() * phi.cos(),
-                r * theta.sin() * phi.sin(),
-                r * theta.cos(),
-            ]);
-        }
-    }
-    vertices.push([0.0, 0.0, -r]);
-    let south = vertices.len() as u32 - 1;
-    let ring = |i: u32, j: u32| 1 + (i - 1) * segments + j % segments;
-    let mut triangles = Vec::new();
-    for j in 0..segments {
-        triangles.push([0, ring(1, j), ring(1, j + 1)]);
-        triangles.push([south, ring(rings - 1, j + 1), ring(rings - 1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segments {
-            let (a, b) = (ring(i, j), ring(i, j + 1));
-            let (c, d) = (ring(i + 1, j), ring(i + 1, j + 1));
-            triangles.push([a, c, d]);
-            triangles.push([a, d, b]);
-        }
-    }
-    TriMesh::new(vertices, triangles).expect("valid sphere")
+/// A unit sphere of about 16k triangles (the procedural primitive, so the bench and the
+/// shapes share one tessellation).
+fn sphere() -> TriMesh {
+    gascn_core::shapes::primitives::unit_sphere(64, 128)
 }
 
 fn bench_render(c: &mut Criterion) {
-    let mesh = uv_sphere(1.0, 64, 128);
+    let mesh = sphere();
     let pose = Pose::look_at([1.5, 1.2, 2.0], [0.0; 3], [0.0, 0.0, 1.0]).expect("pose");
     let mut group = c.benchmark_group("camera_render");
     let sizes = [
@@ -62,7 +35,7 @@ fn bench_render(c: &mut Criterion) {
 }
 
 fn bench_scan(c: &mut Criterion) {
-    let mesh = uv_sphere(1.0, 64, 128);
+    let mesh = sphere();
     let mut group = c.benchmark_group("camera_scan");
     for preset in [NoisePreset::Off, NoisePreset::Realistic] {
         let config = ScanConfig {

@@ -318,25 +318,7 @@ impl DatasetWriter {
 
     /// Adds an object to the index without writing files (for objects a resumed run skipped).
     pub fn record(&mut self, split: Split, category: &str, model: &str) {
-        let pos = match self
-            .categories
-            .iter()
-            .position(|c| c.taxonomy_id == category)
-        {
-            Some(p) => p,
-            None => {
-                self.categories.push(CategoryEntry {
-                    taxonomy_id: category.to_owned(),
-                    taxonomy_name: category.to_owned(),
-                    ..CategoryEntry::default()
-                });
-                self.categories.len() - 1
-            }
-        };
-        let list = self.categories[pos].models_mut(split);
-        if !list.iter().any(|m| m == model) {
-            list.push(model.to_owned());
-        }
+        add_model(&mut self.categories, split, category, model);
     }
 
     /// Saves the index (`PCN.json`, sorted), the `*.list` files and `dataset.json`, atomically.
@@ -368,6 +350,31 @@ impl DatasetWriter {
         }
         write_json(&self.root.join(META_FILE), meta)?;
         Ok(self.categories)
+    }
+}
+
+/// Adds `model` to `category`'s list for `split` (creating the category, named after its
+/// folder, when new); a model already listed is not added twice.
+pub(crate) fn add_model(
+    categories: &mut Vec<CategoryEntry>,
+    split: Split,
+    category: &str,
+    model: &str,
+) {
+    let pos = match categories.iter().position(|c| c.taxonomy_id == category) {
+        Some(p) => p,
+        None => {
+            categories.push(CategoryEntry {
+                taxonomy_id: category.to_owned(),
+                taxonomy_name: category.to_owned(),
+                ..CategoryEntry::default()
+            });
+            categories.len() - 1
+        }
+    };
+    let list = categories[pos].models_mut(split);
+    if !list.iter().any(|m| m == model) {
+        list.push(model.to_owned());
     }
 }
 

@@ -11,7 +11,7 @@ use crate::io::{read_point_cloud_as, Format, PcdEncoding};
 
 use super::frame::UpAxis;
 use super::layout::{
-    complete_path, partial_dir, view_file, CategoryEntry, DatasetMeta, Split, ViewsFile,
+    add_model, complete_path, partial_dir, view_file, CategoryEntry, DatasetMeta, Split, ViewsFile,
     INDEX_FILE, META_FILE, VIEWS_FILE,
 };
 
@@ -246,26 +246,7 @@ fn load_categories(root: &Path, split: Split) -> Result<Vec<CategoryEntry>> {
         .map(|n| root.join(format!("{n}.list")))
         .find(|p| p.is_file());
     let mut categories: Vec<CategoryEntry> = Vec::new();
-    let mut add = |cat: &str, model: &str| {
-        let pos = match categories.iter().position(|c| c.taxonomy_id == cat) {
-            Some(p) => p,
-            None => {
-                categories.push(CategoryEntry {
-                    taxonomy_id: cat.to_owned(),
-                    taxonomy_name: cat.to_owned(),
-                    ..CategoryEntry::default()
-                });
-                categories.len() - 1
-            }
-        };
-        let c = &mut categories[pos];
-        let v = match split {
-            Split::Train => &mut c.train,
-            Split::Val => &mut c.val,
-            Split::Test => &mut c.test,
-        };
-        v.push(model.to_owned());
-    };
+    let mut add = |cat: &str, model: &str| add_model(&mut categories, split, cat, model);
     if let Some(list) = list {
         let text = fs::read_to_string(&list).map_err(|e| Error::io(&list, e))?;
         for (n, line) in text.lines().enumerate() {

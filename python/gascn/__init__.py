@@ -1,6 +1,9 @@
 """GASCN shape completion, on NumPy arrays.
 
-Exact k-nearest neighbours, Chamfer distance and F-score, point-cloud files (PLY, PCD, NPY,
+:class:`Completer` completes partial scans with a trained model (a default model is bundled)
+into :class:`Completion` clouds with normals, in the input's units and frame;
+:func:`evaluate` scores a completion against the ground truth. Also: exact k-nearest
+neighbours, Chamfer distance and F-score, point-cloud files (PLY, PCD, NPY,
 XYZ), triangle meshes (OBJ, PLY, OFF, STL) and surface sampling, PCN's virtual depth camera
 (:func:`scan`), back-projection of depth images and the adaptive-grid densification of the
 GASCN paper (§3.2.2–3.2.3), implemented in Rust (``gascn-core``) and run with the GIL
@@ -19,6 +22,8 @@ subclasses (``FileNotFoundError``, ...).
 
 from gascn._gascn import (
     ChamferResult,
+    Completer,
+    Completion,
     EmptyCloudError,
     FormatError,
     GascnError,
@@ -26,6 +31,7 @@ from gascn._gascn import (
     Mesh,
     NonFiniteError,
     PointCloud,
+    Registration,
     ShapeError,
     TorchError,
     UnsupportedError,
@@ -35,7 +41,9 @@ from gascn._gascn import (
     chamfer_distance,
     densify,
     depth_to_points,
+    evaluate,
     f_score,
+    icp,
     knn,
     knn_batch,
     load_mesh,
@@ -54,6 +62,8 @@ from gascn._gascn import (
 
 __all__ = [
     "ChamferResult",
+    "Completer",
+    "Completion",
     "EmptyCloudError",
     "FormatError",
     "GascnError",
@@ -61,6 +71,7 @@ __all__ = [
     "Mesh",
     "NonFiniteError",
     "PointCloud",
+    "Registration",
     "ShapeError",
     "TorchError",
     "UnsupportedError",
@@ -70,7 +81,9 @@ __all__ = [
     "chamfer_distance",
     "densify",
     "depth_to_points",
+    "evaluate",
     "f_score",
+    "icp",
     "knn",
     "knn_batch",
     "load_mesh",

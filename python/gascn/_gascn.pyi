@@ -4,7 +4,7 @@
 
 import os
 from collections.abc import Sequence
-from typing import TypeAlias, TypedDict, final, type_check_only
+from typing import Any, Literal, TypeAlias, TypedDict, final, overload, type_check_only
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +42,11 @@ __all__ = [
     "shape_categories",
     "depth_to_points",
     "read_depth_png",
+    "Completer",
+    "Completion",
+    "evaluate",
+    "Registration",
+    "icp",
 ]
 
 __version__: str
@@ -51,7 +56,7 @@ _Clouds: TypeAlias = Sequence[ArrayLike] | NDArray[np.floating]
 
 @type_check_only
 class Metrics(TypedDict):
-    """The dict returned by `metrics` and `metrics_batch` (a typing-only name)."""
+    """The dict returned by `metrics`, `metrics_batch` and `evaluate` (a typing-only name)."""
 
     cd_l1: float
     cd_l2: float
@@ -135,13 +140,101 @@ class View:
     def camera_to_object(self) -> NDArray[np.float64]: ...
     def __len__(self) -> int: ...
 
+@final
+class Completion:
+    @property
+    def coarse(self) -> NDArray[np.float32]: ...
+    @property
+    def fine(self) -> NDArray[np.float32]: ...
+    @property
+    def normals(self) -> NDArray[np.float32] | None: ...
+    @property
+    def coarse_normals(self) -> NDArray[np.float32] | None: ...
+    @property
+    def sigma(self) -> NDArray[np.float32] | None: ...
+    @property
+    def input_points(self) -> int: ...
+
+@final
+class Completer:
+    def __new__(
+        cls,
+        model: str | os.PathLike[str] | None = None,
+        device: str = "auto",
+        input_points: int | None = 2048,
+        up: Sequence[float] | None = None,
+        precision: str = "fp32",
+        batch_size: int = 8,
+        seed: int = 0,
+    ) -> Completer: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def device(self) -> str: ...
+    @property
+    def min_points(self) -> int: ...
+    @property
+    def coarse_points(self) -> int: ...
+    @property
+    def fine_points(self) -> int: ...
+    @property
+    def input_points(self) -> int | None: ...
+    @property
+    def up(self) -> tuple[float, float, float] | None: ...
+    @property
+    def precision(self) -> str: ...
+    @property
+    def batch_size(self) -> int: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    def complete(self, points: ArrayLike) -> Completion: ...
+    @overload
+    def complete_batch(
+        self, clouds: _Clouds, errors: Literal["raise"] = "raise"
+    ) -> list[Completion]: ...
+    @overload
+    def complete_batch(
+        self, clouds: _Clouds, errors: Literal["return"]
+    ) -> list[Completion | GascnError]: ...
+    @overload
+    def complete_batch(
+        self, clouds: _Clouds, errors: str = "raise"
+    ) -> list[Completion] | list[Completion | GascnError]: ...
+
 def chamfer_distance(a: ArrayLike, b: ArrayLike, kind: str = "l1") -> float: ...
 def f_score(a: ArrayLike, b: ArrayLike, tau: float = 0.01) -> float: ...
 def metrics(pred: ArrayLike, gt: ArrayLike, tau: float = 0.01) -> Metrics: ...
 def metrics_batch(
     preds: _Clouds, gts: _Clouds, tau: float = 0.01
 ) -> list[Metrics]: ...
+def evaluate(pred: ArrayLike, gt: ArrayLike, tau: float = 0.01) -> Metrics: ...
 def chamfer(pred: ArrayLike, gt: ArrayLike, tau: float = 0.01) -> ChamferResult: ...
+@final
+class Registration:
+    @property
+    def transform(self) -> NDArray[np.float64]: ...
+    @property
+    def rmse(self) -> float: ...
+    @property
+    def inlier_fraction(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+
+def icp(
+    src: ArrayLike,
+    dst: ArrayLike,
+    method: str = "point-to-point",
+    dst_normals: ArrayLike | None = None,
+    max_iterations: int = 50,
+    tolerance: float = 1e-06,
+    max_distance: float | None = None,
+    trim: float = 1.0,
+    init: ArrayLike | None = None,
+) -> Registration: ...
 def knn(
     points: ArrayLike, k: int, include_self: bool = True
 ) -> tuple[NDArray[np.int64], NDArray[np.float32]]: ...

@@ -71,3 +71,12 @@ def test_scan_releases_the_gil(can: gascn.Mesh) -> None:
 def test_sample_surface_releases_the_gil(can: gascn.Mesh) -> None:
     # ≈ 0.15 s on 2 cores.
     assert_runs_beside_python(lambda: gascn.sample_surface(can, 2_000_000))
+
+
+def test_completer_releases_the_gil() -> None:
+    completer = gascn.Completer(device="cpu")
+    (view,) = gascn.scan(gascn.procedural_shape("bottle", seed=2), views=1, noise="off")
+    completer.complete(view.points)  # warm up libtorch
+    # ≈ 20 ms per cloud on 2 cores: 24 clouds take ≈ 0.5 s.
+    assert_runs_beside_python(lambda: completer.complete_batch([view.points] * 24))
+    assert_runs_beside_python(lambda: [completer.complete(view.points) for _ in range(10)])

@@ -21,12 +21,12 @@ fn json(out: &Output) -> serde_json::Value {
 #[test]
 fn presets_report_their_parameter_counts() {
     let paper = json(&cli(&["model-info", "--json"]));
-    assert_eq!(paper["parameters"]["total"], 9_527_815);
+    assert_eq!(paper["parameters"]["total"], 9_585_159);
     assert_eq!(paper["fine_points"], 16_384);
     assert_eq!(paper["config"]["encoder"], "gat");
     let modules = &paper["parameters"]["modules"];
     let sum = modules["encoder"].as_i64().unwrap() + modules["decoder"].as_i64().unwrap();
-    assert_eq!(sum, 9_527_815);
+    assert_eq!(sum, 9_585_159);
 
     let pcn = json(&cli(&["model-info", "--preset", "pcn", "--json"]));
     assert_eq!(pcn["parameters"]["total"], 6_861_059);
@@ -48,7 +48,7 @@ fn presets_report_their_parameter_counts() {
     let text = cli(&["model-info", "--preset", "bottle"]);
     assert!(text.status.success());
     let text = String::from_utf8_lossy(&text.stdout);
-    assert!(text.contains("9216") && text.contains("9527815"), "{text}");
+    assert!(text.contains("9216") && text.contains("9585159"), "{text}");
 }
 
 #[test]

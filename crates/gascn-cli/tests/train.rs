@@ -184,3 +184,174 @@ fn a_killed_run_resumes_to_completion() {
     }
     assert!(run.join("best.safetensors").is_file());
 }
+
+#[test]
+fn ctrl_c_stops_after_saving_and_the_run_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    let mut args = vec![
+        "train", "--data", d, "--out", r, "--epochs", "500", "--json",
+    ];
+    args.extend_from_slice(TINY);
+    let child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupt mid-epoch, once a few steps are logged.
+    let start = Instant::now();
+    let logged_steps = || {
+        // Read leniently: the file may not exist yet, and its last line may be half-written.
+        std::fs::read_to_string(run.join("log.jsonl"))
+            .unwrap_or_default()
+            .lines()
+            .filter(|l| l.contains("\"kind\":\"step\"") && l.ends_with('}'))
+            .count()
+    };
+    while logged_steps() < 3 {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no steps logged"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let s = ok(&out);
+    assert_eq!(s["stopped"], true, "{s}");
+    let steps = s["steps"].as_u64().unwrap();
+    assert!(steps >= 3 && s["epochs"].as_u64().unwrap() < 500, "{s}");
+    // The checkpoint written on the way out is at the last logged step: nothing is lost.
+    let lines = log(&run);
+    steps_consistent(&lines);
+    let last = lines.iter().rev().find(|v| v["kind"] == "step").unwrap();
+    assert_eq!(last["step"].as_u64().unwrap(), steps);
+    let meta = gascn_core::model::checkpoint::read_metadata(run.join("last.safetensors")).unwrap();
+    let state: serde_json::Value =
+        serde_json::from_str(&meta[gascn_core::train::trainer::STATE_KEY]).unwrap();
+    assert_eq!(state["step"].as_u64().unwrap(), steps, "{state}");
+    let target = (s["epochs"].as_u64().unwrap() + 1).to_string();
+    let resumed = ok(&cli(&[
+        "train", "--resume", r, "--epochs", &target, "--json",
+    ]));
+    assert_eq!(resumed["stopped"], false);
+    steps_consistent(&log(&run));
+    assert!(resumed["steps"].as_u64().unwrap() > steps);
+}
+
+#[test]
+fn bf16_training_runs_and_is_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    let mut args = vec![
+        "train",
+        "--data",
+        d,
+        "--out",
+        r,
+        "--epochs",
+        "1",
+        "--json",
+        "--precision",
+        "bf16",
+    ];
+    args.extend_from_slice(TINY);
+    let s = ok(&cli(&args));
+    assert!(s["loss"].as_f64().unwrap().is_finite(), "{s}");
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["train"]["precision"], "bf16");
+    // The weights stay fp32 whatever the arithmetic.
+    let (vs, _, _) =
+        gascn_core::model::load_checkpoint(run.join("last.safetensors"), tch::Device::Cpu).unwrap();
+    assert!(vs
+        .variables()
+        .values()
+        .all(|t| t.kind() == tch::Kind::Float));
+}
+
+#[test]
+fn ablation_trains_the_four_variants_and_plots_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let out = tmp.path().join("ablation");
+    let (d, o) = (data.to_str().unwrap(), out.to_str().unwrap());
+    let args = [
+        "ablation",
+        "--data",
+        d,
+        "--out",
+        o,
+        "--preset",
+        "tiny",
+        "--epochs",
+        "1",
+        "--batch",
+        "2",
+        "--partial-points",
+        "64",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+        "--lr",
+        "1e-3",
+        "--json",
+    ];
+    let first = cli(&args);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ablation.json")).unwrap()).unwrap();
+    let rows = table["variants"].as_array().unwrap();
+    let names: Vec<&str> = rows
+        .iter()
+        .map(|r| r["variant"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["gascn", "a-folding-decoder", "b-pointnet-encoder", "pcn"]
+    );
+    // Each variant is the architecture it claims: the checkpoint's config says so, and the
+    // parameter counts differ.
+    for r in rows {
+        let dir = out.join(r["variant"].as_str().unwrap());
+        let (_, cfg, _) =
+            gascn_core::model::load_checkpoint(dir.join("last.safetensors"), tch::Device::Cpu)
+                .unwrap();
+        assert_eq!(serde_json::to_value(cfg.encoder).unwrap(), r["encoder"]);
+        assert_eq!(serde_json::to_value(cfg.decoder).unwrap(), r["decoder"]);
+        assert!(r["best_cd_l1"].as_f64().unwrap() > 0.0);
+    }
+    let mut params: Vec<i64> = rows
+        .iter()
+        .map(|r| r["parameters"].as_i64().unwrap())
+        .collect();
+    params.dedup();
+    assert_eq!(params.len(), 4, "{params:?}");
+    assert!(out.join("train_loss.png").is_file() && out.join("val_metrics.png").is_file());
+    // A rerun finds every variant finished and trains nothing more.
+    let before = log(&out.join("pcn")).len();
+    let again = cli(&args);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(log(&out.join("pcn")).len(), before);
+}

@@ -1,11 +1,13 @@
-//! Forward and forward+backward timings of the network on the CPU:
-//! `small` at batch 8 with 2,048-point inputs, `paper` forward at batch 1.
+//! Forward and forward+backward timings of the network on the CPU, in fp32 and in bf16
+//! (see `gascn_core::model::precision`): `small` at batch 8 with 2,048-point inputs (a
+//! training step's network part), `paper` forward at batch 1 (single-cloud inference) and
+//! forward+backward at batch 4 (the paper's training batch).
 //!
 //! `cargo bench -p gascn-core --bench model`
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gascn_core::chamfer::tensor::completion_loss;
-use gascn_core::model::{Gascn, ModelConfig};
+use gascn_core::model::{Gascn, ModelConfig, Precision};
 use tch::{nn::VarStore, Device, Kind, Tensor};
 
 fn setup(cfg: &ModelConfig, b: i64, n: i64) -> (VarStore, Gascn, Tensor) {
@@ -16,25 +18,37 @@ fn setup(cfg: &ModelConfig, b: i64, n: i64) -> (VarStore, Gascn, Tensor) {
     (vs, model, x)
 }
 
+fn step(model: &Gascn, x: &Tensor, gt: &Tensor) {
+    let out = model.forward(x, None).expect("forward");
+    // The loss is computed in fp32 whatever the network's precision: its outputs are fp32.
+    let loss = completion_loss(&out.coarse, &out.fine, gt, 1.0).expect("loss");
+    loss.backward();
+}
+
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("model");
     g.sample_size(10);
-    let (_vs, small, x) = setup(&ModelConfig::small(), 8, 2048);
+    let (_vs, mut small, x) = setup(&ModelConfig::small(), 8, 2048);
     let gt = Tensor::rand([8, 4096, 3], (Kind::Float, Device::Cpu)) - 0.5;
-    g.bench_function("small forward b8 n2048", |b| {
-        b.iter(|| tch::no_grad(|| small.forward(&x, None).expect("forward")));
-    });
-    g.bench_function("small forward+backward b8 n2048", |b| {
-        b.iter(|| {
-            let out = small.forward(&x, None).expect("forward");
-            let loss = completion_loss(&out.coarse, &out.fine, &gt, 1.0).expect("loss");
-            loss.backward();
+    let (_vs, mut paper, x1) = setup(&ModelConfig::paper(), 1, 2048);
+    let x4 = Tensor::rand([4, 2048, 3], (Kind::Float, Device::Cpu)) - 0.5;
+    let gt4 = Tensor::rand([4, 16384, 3], (Kind::Float, Device::Cpu)) - 0.5;
+    for p in [Precision::Fp32, Precision::Bf16] {
+        small.set_precision(p);
+        paper.set_precision(p);
+        g.bench_function(format!("small forward b8 n2048 {p}"), |b| {
+            b.iter(|| tch::no_grad(|| small.forward(&x, None).expect("forward")));
         });
-    });
-    let (_vs, paper, x1) = setup(&ModelConfig::paper(), 1, 2048);
-    g.bench_function("paper forward b1 n2048", |b| {
-        b.iter(|| tch::no_grad(|| paper.forward(&x1, None).expect("forward")));
-    });
+        g.bench_function(format!("small forward+backward b8 n2048 {p}"), |b| {
+            b.iter(|| step(&small, &x, &gt));
+        });
+        g.bench_function(format!("paper forward b1 n2048 {p}"), |b| {
+            b.iter(|| tch::no_grad(|| paper.forward(&x1, None).expect("forward")));
+        });
+        g.bench_function(format!("paper forward+backward b4 n2048 {p}"), |b| {
+            b.iter(|| step(&paper, &x4, &gt4));
+        });
+    }
     g.finish();
 }
 

@@ -6,6 +6,10 @@
 //!
 //! This crate holds everything a Rust robotics stack needs, with no CLI or Python concerns:
 //!
+//! - [`complete`]: [`Completer`] — a partial scan in, a dense completed cloud with normals out,
+//!   in the scan's units and frame, with the bundled default model or any checkpoint.
+//! - [`registration`]: point-to-point and point-to-plane ICP, and the paper's §6.3 study.
+//! - [`eval`]: per-category CD-L1 / CD-L2 / F-score tables over a dataset split.
 //! - [`knn`]: exact k-nearest-neighbour graphs (the paper's §3.1.1 graph build, with self-loops)
 //!   and cross-cloud nearest-point queries, on kd-trees (`kiddo`) in parallel (`rayon`), plus a
 //!   device path on libtorch tensors.
@@ -17,7 +21,11 @@
 //!   and self-describing safetensors checkpoints.
 //! - [`io`]: point-cloud files (PLY, PCD, NPY, XYZ) with typed errors that name the file.
 //! - [`cloud`]: the [`PointCloud`] type and input validation.
-//! - [`train`]: the training objective (Eq. 16–17 Chamfer loss, α schedule).
+//! - [`train`]: the training loop (Adam, atomic checkpoints, exact resume, JSONL log) and its
+//!   objective (Eq. 16–17 Chamfer loss, α schedule).
+//! - [`data`], [`camera`], [`mesh`], [`shapes`]: training data — PCN-layout datasets, a virtual
+//!   depth camera with a sensor model, mesh files and sampling, procedural shapes.
+//! - [`render`]: point-splat PNG pictures.
 //!
 //! Units: functions take whatever unit the caller's points are in (metres for scans); the
 //! model works in a normalized frame. Shapes are written `[N, 3]` for one cloud.
@@ -27,20 +35,24 @@
 pub mod camera;
 pub mod chamfer;
 pub mod cloud;
+pub mod complete;
 pub mod data;
 pub mod device;
 pub mod error;
+pub mod eval;
 pub mod grid;
 pub mod io;
 pub mod knn;
 pub mod mesh;
 pub mod model;
+pub mod registration;
 pub mod render;
 pub mod seed;
 pub mod shapes;
 pub mod train;
 
 pub use cloud::{Point3, PointCloud};
+pub use complete::{Completer, CompleterOptions, Completion};
 pub use error::{Error, Result};
 pub use mesh::TriMesh;
 

@@ -151,7 +151,7 @@ pub(crate) fn scan(
 }
 
 /// Three finite numbers, not all zero.
-fn up_vector(up: Vec<f64>) -> PyResult<[f64; 3]> {
+pub(crate) fn up_vector(up: Vec<f64>) -> PyResult<[f64; 3]> {
     match up[..] {
         [x, y, z] => Ok([x, y, z]),
         _ => Err(core_err(Error::invalid(

@@ -133,9 +133,24 @@ impl Exceptions {
 /// `filename` set, so its `str()` reads as Python's own (`[Errno 2] No such file or
 /// directory: 'x.ply'`).
 pub(crate) fn core_err(e: Error) -> PyErr {
+    mapped(e, None)
+}
+
+/// [`core_err`] for one item of a batch: the same exception class, its message prefixed with
+/// `context` (e.g. `clouds[3]: ...`), so a user can tell which item failed. `Error::Io` keeps
+/// Python's own `OSError` message (which names the file).
+pub(crate) fn core_err_in(e: Error, context: &str) -> PyErr {
+    mapped(e, Some(context))
+}
+
+fn mapped(e: Error, context: Option<&str>) -> PyErr {
+    let message = match context {
+        None => e.to_string(),
+        Some(c) => format!("{c}: {e}"),
+    };
     Python::attach(|py| {
         let Ok(exc) = Exceptions::get(py) else {
-            return PyRuntimeError::new_err(e.to_string());
+            return PyRuntimeError::new_err(message);
         };
         let class = match &e {
             Error::Io { path, source } => return io_err(py, path, source),
@@ -149,7 +164,7 @@ pub(crate) fn core_err(e: Error) -> PyErr {
             // `Error` is #[non_exhaustive]: a variant added later is still a GascnError.
             _ => &exc.base,
         };
-        PyErr::from_type(class.bind(py).clone(), e.to_string())
+        PyErr::from_type(class.bind(py).clone(), message)
     })
 }
 

@@ -7,18 +7,21 @@
 
 mod array;
 mod camera;
+mod complete;
 mod error;
 mod grid;
 mod io;
 mod knn;
 mod mesh;
 mod metrics;
+mod registration;
 
 use pyo3::prelude::*;
 
-/// GASCN shape completion: exact kNN, Chamfer distance / F-score, point-cloud and mesh I/O,
-/// surface sampling, PCN's virtual depth camera, depth-image back-projection and the
-/// adaptive-grid densification, on NumPy arrays.
+/// GASCN shape completion: a trained completion model (:class:`Completer`, with a bundled
+/// default) and its evaluation (:func:`evaluate`), exact kNN, Chamfer distance / F-score,
+/// point-cloud and mesh I/O, surface sampling, PCN's virtual depth camera, depth-image
+/// back-projection and the adaptive-grid densification, on NumPy arrays.
 ///
 /// Point arrays are (N, 3), float32 or float64, in any memory layout; coordinates are
 /// processed in float32 with float64 accumulation. Long work runs with the GIL released.
@@ -33,10 +36,15 @@ fn _gascn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<io::PointCloud>()?;
     m.add_class::<mesh::Mesh>()?;
     m.add_class::<camera::View>()?;
+    m.add_class::<complete::Completer>()?;
+    m.add_class::<complete::Completion>()?;
+    m.add_class::<registration::Registration>()?;
+    m.add_function(wrap_pyfunction!(registration::icp, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::chamfer_distance, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::f_score, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::metrics, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::metrics_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(metrics::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::chamfer, m)?)?;
     m.add_function(wrap_pyfunction!(knn::knn, m)?)?;
     m.add_function(wrap_pyfunction!(knn::knn_batch, m)?)?;

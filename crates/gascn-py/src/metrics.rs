@@ -99,7 +99,8 @@ pub(crate) fn f_score(
     Ok(pair_metrics(py, a, b, ["a", "b"], tau)?.f_score)
 }
 
-/// All scalar metrics of a prediction against a ground truth, as a dict.
+/// All scalar metrics of a prediction against a ground truth, as a dict (the same as
+/// :func:`evaluate`).
 ///
 /// Keys: ``cd_l1``, ``cd_l2``, ``f_score``, ``precision``, ``recall``, ``tau`` (floats) and
 /// ``n_pred``, ``n_gt`` (ints). See :func:`chamfer_distance` and :func:`f_score` for the
@@ -117,6 +118,40 @@ pub(crate) fn metrics<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = pair_metrics(py, pred, gt, ["pred", "gt"], tau)?;
     metrics_dict(py, &m)
+}
+
+/// Scores a completion against the ground truth: Chamfer distances and F-score, as a dict.
+///
+/// The entry point for judging :meth:`Completer.complete` (pass ``completion.fine`` as
+/// ``pred``); the same computation as :func:`metrics`. Both clouds must be in the same units
+/// and frame (a completion is in its input's), and so are the results.
+///
+/// Args:
+///     pred: float32/float64 array of shape (N, 3), the prediction.
+///     gt: float32/float64 array of shape (M, 3), the ground truth.
+///     tau: F-score threshold, an unsquared distance in the clouds' units (0.01: 1 cm for
+///         clouds in metres).
+///
+/// Returns:
+///     A dict: ``cd_l1`` (½ (mean d(pred→GT) + mean d(GT→pred)), in the clouds' units),
+///     ``cd_l2`` (mean d(pred→GT)² + mean d(GT→pred)², in units squared), ``f_score``,
+///     ``precision`` (fraction of ``pred`` closer than ``tau`` to ``gt``), ``recall``
+///     (fraction of ``gt`` closer than ``tau`` to ``pred``), and ``tau``, ``n_pred``,
+///     ``n_gt``. Identical clouds give CD 0 and F-score 1.
+///
+/// Raises:
+///     ShapeError: an input is not an (N, 3) float array.
+///     EmptyCloudError, NonFiniteError: an input is empty or has a NaN/inf coordinate.
+///     InvalidArgumentError: ``tau`` is not positive and finite.
+#[pyfunction]
+#[pyo3(signature = (pred, gt, tau = 0.01))]
+pub(crate) fn evaluate<'py>(
+    py: Python<'py>,
+    pred: &Bound<'py, PyAny>,
+    gt: &Bound<'py, PyAny>,
+    tau: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    metrics(py, pred, gt, tau)
 }
 
 /// :func:`metrics` for a batch of (prediction, ground truth) pairs, computed in parallel.

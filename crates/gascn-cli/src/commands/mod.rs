@@ -7,10 +7,14 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 mod cloud;
+mod complete;
 mod data;
+mod eval;
 mod model;
 mod plot;
+mod register;
 mod render;
+mod study;
 mod train;
 use std::process::ExitCode;
 
@@ -31,6 +35,41 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Complete partial scans: one file, or a batch job over files, folders and globs.
+    ///
+    /// One input: writes the fine cloud with a normal per point (the learned normal of the
+    /// patch each point grew from) to -o (default INPUT.completed.ply beside the input), in
+    /// the input's own units and frame, and prints input points, output points and the time.
+    /// With --out-dir: completes every cloud (PLY, PCD, NPY, XYZ) under the folders and globs
+    /// given, batched on the device, skipping outputs that already exist (outputs are written
+    /// atomically, so a rerun resumes a killed job), carrying on past bad files and listing
+    /// each failure with its reason at the end (exit 1 if any failed). --shard I/N takes every
+    /// N-th input of the sorted list so N machines can share a job.
+    #[command(after_help = EXIT_CODES)]
+    Complete(CompleteArgs),
+    /// Evaluate a model (or the trivial baseline) on a dataset split: CD-L1 ×1e3, CD-L2 ×1e4
+    /// and F-score per category and overall (the paper's Table 1).
+    ///
+    /// Each object's partial view (--view, default 0) is completed and compared with its
+    /// complete cloud. Metrics are in the dataset's units by default (metres for gascn's
+    /// sets, so F@0.01 is within 1 cm; PCN's own frame for PCN, comparable with published
+    /// tables) or, with --frame partial, in the model's normalized frame. --heatmap writes each
+    /// prediction coloured by its distance to the ground truth (the paper's Fig. 7) as PLY and
+    /// as a PNG of partial | heatmap | ground truth.
+    #[command(after_help = EXIT_CODES)]
+    Eval(EvalArgs),
+    /// Rigidly register SRC onto DST with ICP (point-to-point or point-to-plane) and print the
+    /// 4×4 transform (dst ≈ T·src), the inlier RMSE and the iteration count.
+    ///
+    /// With --complete both clouds are first completed with the model and the completions are
+    /// registered (the paper's §6.3: far more accurate than registering two partial views);
+    /// the transform is then applied to SRC itself for -o. Point-to-plane uses DST's normals
+    /// (the completion's learned normals with --complete), or estimates them.
+    #[command(after_help = EXIT_CODES)]
+    Register(RegisterArgs),
+    /// Studies from the paper.
+    #[command(subcommand)]
+    Study(StudyCommand),
     /// Chamfer distance (CD-L1, CD-L2) and F-score of a predicted cloud against a ground truth.
     ///
     /// CD-L1 = ½(mean‖a→B‖ + mean‖b→A‖); CD-L2 = mean‖a→B‖² + mean‖b→A‖² (no ½);
@@ -93,6 +132,275 @@ enum Command {
     /// once.
     #[command(after_help = EXIT_CODES)]
     Train(TrainArgs),
+    /// Train the paper's ablation variants (§4.3) on the same data and budget, and plot them
+    /// together.
+    ///
+    /// Variants, each in OUT/<name>/: gascn (GAT encoder + adaptive-grid decoder),
+    /// a-folding-decoder (Model A: PCN's folding decoder), b-pointnet-encoder (Model B: PCN's
+    /// PointNet encoder) and pcn (both switched). Every variant gets the same preset sizes,
+    /// seed, epochs, batch and learning rate. Rerunning the command resumes an interrupted
+    /// variant and skips finished ones. OUT/train_loss.png and OUT/val_metrics.png compare
+    /// them; OUT/ablation.json lists each variant's best validation metrics.
+    #[command(after_help = EXIT_CODES)]
+    Ablation(AblationArgs),
+}
+
+#[derive(Debug, Args)]
+struct CompleteArgs {
+    /// A point cloud (PLY, PCD, NPY, XYZ), or for a batch job files, folders and globs.
+    #[arg(required = true, value_name = "INPUT")]
+    inputs: Vec<String>,
+    /// Output file for one input (format by extension; default INPUT.completed.ply).
+    #[arg(short = 'o', long, value_name = "OUT")]
+    output: Option<PathBuf>,
+    /// Batch job: write each completion here, mirroring the input folders.
+    #[arg(long, value_name = "OUT_DIR")]
+    out_dir: Option<PathBuf>,
+    /// Checkpoint (.safetensors from `gascn-cli train`); default: the bundled model.
+    #[arg(long, value_name = "MODEL")]
+    model: Option<PathBuf>,
+    /// Also write the coarse cloud (with its normals) here (one input only).
+    #[arg(long, value_name = "PATH")]
+    coarse: Option<PathBuf>,
+    /// Also render input and completion side by side to this PNG (one input only).
+    #[arg(long, value_name = "PATH")]
+    png: Option<PathBuf>,
+    /// Write this many of the fine points (a seeded uniform subset; default all).
+    #[arg(long, value_name = "N")]
+    points: Option<usize>,
+    /// Output format: ply, ply-ascii, pcd, pcd-ascii, npy, xyz (default: by -o's extension;
+    /// ply for batch jobs).
+    #[arg(long)]
+    format: Option<String>,
+    /// Device: auto (CUDA when available), cpu, cuda, cuda:N.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// Arithmetic of the network's Linear layers: fp32 or bf16.
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    precision: String,
+    /// The scan's up direction: x, y, z, -y … or X,Y,Z (default: z, the training data's).
+    #[arg(long, allow_hyphen_values = true)]
+    up: Option<String>,
+    /// Resample each input to this many points before the network (0 = feed it as it is).
+    #[arg(long, default_value_t = 2048)]
+    input_points: usize,
+    /// Clouds per forward pass in a batch job.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Batch job: take inputs I, I+N, I+2N … of the sorted list (0-based), e.g. 0/4.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Batch job: redo outputs that already exist.
+    #[arg(long)]
+    overwrite: bool,
+    /// libtorch threads (default: libtorch's choice).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Subcommand)]
+enum StudyCommand {
+    /// The §6.3 study: register two partial views of each test object (one moved by a random
+    /// rigid perturbation) directly, and again through their completions; report rotation
+    /// error (°), translation error and the MSE of the object's points per category.
+    ///
+    /// Views 0 and 1 of each object are used; gascn's datasets store partials in the object
+    /// frame (camera poses in views.json), so the truth is the inverse of the perturbation:
+    /// a turn about up of up to --max-yaw, a tilt of up to --max-tilt and a shift of up to
+    /// --max-shift of the object's half-diagonal. Errors are in the dataset's units (MSE ×1e4).
+    #[command(after_help = EXIT_CODES)]
+    Registration(StudyRegistrationArgs),
+}
+
+#[derive(Debug, Args)]
+struct StudyRegistrationArgs {
+    /// Dataset folder with at least two partial views per object (e.g. from make-dataset).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+    /// Checkpoint (default: the bundled model).
+    #[arg(long, value_name = "MODEL")]
+    model: Option<PathBuf>,
+    /// Split: train, val or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// ICP method for both arms: point-to-point or point-to-plane (completions use their
+    /// learned normals, partials estimated ones).
+    #[arg(long, default_value = "point-to-point")]
+    method: String,
+    /// ICP iteration cap.
+    #[arg(long, default_value_t = 100)]
+    max_iterations: usize,
+    /// Largest turn about the up axis, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    max_yaw: f64,
+    /// Largest tilt about a horizontal axis, degrees.
+    #[arg(long, default_value_t = 5.0)]
+    max_tilt: f64,
+    /// Largest shift, as a fraction of the object's bounding-box half-diagonal.
+    #[arg(long, default_value_t = 0.2)]
+    max_shift: f64,
+    /// Seed of the perturbations.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Study at most this many objects.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Write a picture of the object where completion helps most: partials before | after,
+    /// completions before | after (source orange, destination green).
+    #[arg(long, value_name = "PNG")]
+    figure: Option<PathBuf>,
+    /// Device: auto, cpu, cuda, cuda:N.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// Print JSON (every object, the means).
+    #[arg(long, conflicts_with = "markdown")]
+    json: bool,
+    /// Print the Markdown table (the default output too).
+    #[arg(long)]
+    markdown: bool,
+}
+
+#[derive(Debug, Args)]
+struct RegisterArgs {
+    /// The cloud to move.
+    src: PathBuf,
+    /// The cloud to align it to.
+    dst: PathBuf,
+    /// Complete both clouds with the model first and register the completions.
+    #[arg(long)]
+    complete: bool,
+    /// Checkpoint for --complete (default: the bundled model).
+    #[arg(long, value_name = "MODEL", requires = "complete")]
+    model: Option<PathBuf>,
+    /// point-to-point or point-to-plane.
+    #[arg(long, default_value = "point-to-point")]
+    method: String,
+    /// Write SRC moved by the transform here.
+    #[arg(short = 'o', long, value_name = "OUT")]
+    output: Option<PathBuf>,
+    /// Iteration cap.
+    #[arg(long, default_value_t = 50)]
+    max_iterations: usize,
+    /// Stop when the inlier RMSE changes by less than this fraction.
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance: f64,
+    /// Reject pairs farther apart than this (clouds' units).
+    #[arg(long)]
+    max_distance: Option<f64>,
+    /// Keep the closest fraction of pairs each iteration (trimmed ICP), in (0, 1].
+    #[arg(long, default_value_t = 1.0)]
+    trim: f64,
+    /// Device for --complete: auto, cpu, cuda, cuda:N.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    /// Dataset folder (PCN layout, e.g. from make-dataset, or the PCN release).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+    /// Checkpoint to evaluate (default: the bundled model).
+    #[arg(long, value_name = "MODEL", conflicts_with = "baseline")]
+    model: Option<PathBuf>,
+    /// Evaluate a trivial baseline instead of a model: `partial` outputs the input, resampled
+    /// to --points points.
+    #[arg(long, value_parser = ["partial"])]
+    baseline: Option<String>,
+    /// Points of the baseline's output.
+    #[arg(long, default_value_t = 4096)]
+    points: usize,
+    /// Split: train, val or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// Metric frame: dataset (the files' units) or partial (the model's normalized frame).
+    #[arg(long, default_value = "dataset")]
+    frame: String,
+    /// F-score threshold in the frame's units.
+    #[arg(long, default_value_t = DEFAULT_TAU)]
+    tau: f64,
+    /// Partial view of each object to complete.
+    #[arg(long, default_value_t = 0)]
+    view: usize,
+    /// Evaluate at most this many objects.
+    #[arg(long)]
+    limit: Option<usize>,
+    /// Write per-object heatmaps (PLY + PNG) under this folder, by category.
+    #[arg(long, value_name = "OUT_DIR")]
+    heatmap: Option<PathBuf>,
+    /// Top of the heatmap colour scale (default: 2 % of each ground truth's diagonal).
+    #[arg(long)]
+    max_distance: Option<f32>,
+    /// Device: auto, cpu, cuda, cuda:N.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// Arithmetic of the network's Linear layers: fp32 or bf16.
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    precision: String,
+    /// Clouds per forward pass.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// libtorch threads (default: libtorch's choice).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the table as JSON.
+    #[arg(long, conflicts_with = "markdown")]
+    json: bool,
+    /// Print the table as Markdown in the paper's Table 1 layout.
+    #[arg(long)]
+    markdown: bool,
+}
+
+#[derive(Debug, Args)]
+struct AblationArgs {
+    /// Dataset folder (PCN layout with train/ and val/).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+    /// Folder for the variants' run folders and the comparison plots.
+    #[arg(long, value_name = "OUT_DIR")]
+    out: PathBuf,
+    /// Sizes of every variant: paper, bottle, small, tiny.
+    #[arg(long, default_value = "small", value_parser = ["paper", "bottle", "small", "tiny"])]
+    preset: String,
+    /// Variants to train, comma-separated (default: all four).
+    #[arg(long, value_delimiter = ',', value_parser = ["gascn", "a-folding-decoder", "b-pointnet-encoder", "pcn"])]
+    variants: Vec<String>,
+    /// Epochs per variant.
+    #[arg(long, default_value_t = 20)]
+    epochs: u64,
+    /// Samples per step.
+    #[arg(long, default_value_t = 32)]
+    batch: usize,
+    /// Initial learning rate (decays ×0.7 every 40 epochs).
+    #[arg(long, default_value_t = 1e-4)]
+    lr: f64,
+    /// Seed of the weights and of every data choice (the same for every variant).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Validate on at most this many objects.
+    #[arg(long, default_value_t = 200)]
+    val_limit: usize,
+    /// Points each partial is resampled to.
+    #[arg(long, default_value_t = 2048)]
+    partial_points: usize,
+    /// Device: auto, cpu, cuda, cuda:N.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// Arithmetic of the Linear layers: fp32 or bf16.
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    precision: String,
+    /// libtorch threads (default: libtorch's choice).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the summary as JSON (and no progress bars).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -124,11 +432,21 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads"])]
     resume: Option<PathBuf>,
     /// Network preset: paper, bottle, small, tiny, pcn.
     #[arg(long, value_parser = ["paper", "bottle", "small", "tiny", "pcn"])]
     preset: Option<String>,
+    /// Encoder, overriding the preset's: gat (the paper's) or pointnet (PCN's; Model B).
+    #[arg(long, value_parser = ["gat", "pointnet"])]
+    encoder: Option<String>,
+    /// Decoder, overriding the preset's: adaptive-grid (the paper's) or folding (PCN's; Model A).
+    #[arg(long, value_parser = ["adaptive-grid", "folding"])]
+    decoder: Option<String>,
+    /// Arithmetic of the Linear layers: fp32, or bf16 (fp32 weights, optimiser and loss;
+    /// fast on CPUs with AMX-BF16 and on recent GPUs) [default: fp32].
+    #[arg(long, value_parser = ["fp32", "bf16"])]
+    precision: Option<String>,
     /// Total epochs of the run (default 100 for a new run; on --resume, the run's own).
     #[arg(long)]
     epochs: Option<u64>,
@@ -395,6 +713,40 @@ struct RenderArgs {
     frame_group: Option<usize>,
 }
 
+/// Opens `split` ("train", "val"/"valid", "test") of the dataset at `data`, and the up
+/// direction to give a [`gascn_core::complete::Completer`] for it (None for z-up sets).
+fn open_split(
+    data: &std::path::Path,
+    split: &str,
+) -> Result<(gascn_core::data::Dataset, Option<[f32; 3]>)> {
+    use gascn_core::data::{Dataset, Split, UpAxis};
+    let split = match split {
+        "train" => Split::Train,
+        "val" | "valid" => Split::Val,
+        "test" => Split::Test,
+        other => anyhow::bail!("--split {other:?}: expected train, val or test"),
+    };
+    let dataset = Dataset::open(data, split)
+        .with_context(|| format!("opening the {split} split of {}", data.display()))?;
+    let up = match dataset.up() {
+        UpAxis::Z => None,
+        UpAxis::Y => Some([0.0, 1.0, 0.0]),
+    };
+    Ok((dataset, up))
+}
+
+/// The checkpoint at `model`, or the bundled default model.
+fn load_completer(
+    model: Option<&std::path::Path>,
+    options: gascn_core::complete::CompleterOptions,
+) -> Result<gascn_core::complete::Completer> {
+    use gascn_core::complete::Completer;
+    Ok(match model {
+        Some(m) => Completer::from_checkpoint(m, options)?,
+        None => Completer::default_model(options)?,
+    })
+}
+
 /// Parses `args` and runs the chosen subcommand.
 pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
     let cli = match Cli::try_parse_from(args) {
@@ -406,6 +758,10 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         }
     };
     match cli.command {
+        Command::Complete(a) => return complete::complete(&a),
+        Command::Eval(a) => eval::eval(&a),
+        Command::Register(a) => register::register(&a),
+        Command::Study(StudyCommand::Registration(a)) => study::registration(&a),
         Command::Metrics(a) => cloud::metrics(&a),
         Command::Convert(a) => cloud::convert(&a),
         Command::Info(a) => cloud::info(&a),
@@ -422,6 +778,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::ModelInfo(a) => model::model_info(&a),
         Command::Plot(a) => plot::plot(&a),
         Command::Train(a) => train::train(&a),
+        Command::Ablation(a) => train::ablation(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

@@ -388,24 +388,28 @@ fn draw_val(
 }
 
 pub(super) fn plot(a: &PlotArgs) -> Result<()> {
-    register_bundled_font()?;
-    let runs = a
-        .runs
-        .iter()
-        .map(|d| read_run(d))
-        .collect::<Result<Vec<Run>>>()?;
-    let labels = unique_labels(&runs);
     let out_dir: PathBuf = match (&a.out_dir, a.runs.as_slice()) {
         (Some(d), _) => d.clone(),
         (None, [only]) => only.clone(),
         (None, _) => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&out_dir)
+    plot_runs(&a.runs, &out_dir, a.smooth)
+}
+
+/// Writes `train_loss.png` and `val_metrics.png` comparing `run_dirs` into `out_dir`.
+pub(super) fn plot_runs(run_dirs: &[PathBuf], out_dir: &Path, smooth: usize) -> Result<()> {
+    register_bundled_font()?;
+    let runs = run_dirs
+        .iter()
+        .map(|d| read_run(d))
+        .collect::<Result<Vec<Run>>>()?;
+    let labels = unique_labels(&runs);
+    std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
 
     let loss_path = out_dir.join("train_loss.png");
     write_png(&loss_path, LOSS_SIZE, |root| {
-        draw_loss(root, &runs, &labels, a.smooth)
+        draw_loss(root, &runs, &labels, smooth)
     })
     .with_context(|| format!("cannot write {}", loss_path.display()))?;
     println!("wrote {}", loss_path.display());
@@ -415,7 +419,7 @@ pub(super) fn plot(a: &PlotArgs) -> Result<()> {
         .map(|r| per_epoch(r, |e| e.cd_l1 * CD_L1_SCALE))
         .collect();
     let f_score: Vec<_> = runs.iter().map(|r| per_epoch(r, |e| e.f_score)).collect();
-    for (run, points) in a.runs.iter().zip(&cd) {
+    for (run, points) in run_dirs.iter().zip(&cd) {
         if points.is_empty() {
             eprintln!(
                 "warning: {}: no {VAL_SPLIT} evaluations; not in val_metrics.png",

@@ -1,23 +1,49 @@
-//! `train`: run or resume a training run with a progress bar and Ctrl-C handling.
+//! `train`: run or resume a training run with a progress bar and Ctrl-C handling;
+//! `ablation`: the paper's four variants on the same data and budget, plotted together.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{bail, Context, Result};
-use gascn_core::chamfer::CD_L1_DISPLAY_SCALE;
-use gascn_core::train::{Progress, TrainConfig, Trainer};
-use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
 
-use super::TrainArgs;
+use anyhow::{bail, Context, Result};
+use gascn_core::chamfer::{CD_L1_DISPLAY_SCALE, CD_L2_DISPLAY_SCALE};
+use gascn_core::model::{Gascn, ModelConfig};
+use gascn_core::train::{read_log, ModelSpec, Progress, Summary, TrainConfig, Trainer};
+use indicatif::{ProgressBar, ProgressStyle};
+use tch::{nn::VarStore, Device};
+
+use super::{AblationArgs, TrainArgs};
 
 /// Set by the Ctrl-C handler; the trainer stops after the current step.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-fn new_config(a: &TrainArgs) -> TrainConfig {
+/// The preset by name, or the preset with its encoder/decoder switched (an ablation).
+fn model_spec(preset: &str, encoder: Option<&str>, decoder: Option<&str>) -> Result<ModelSpec> {
+    if encoder.is_none() && decoder.is_none() {
+        return Ok(ModelSpec::Preset(preset.to_string()));
+    }
+    let mut cfg = ModelConfig::preset(preset)?;
+    if let Some(e) = encoder {
+        cfg.encoder = e.parse()?;
+    }
+    if let Some(d) = decoder {
+        cfg.decoder = d.parse()?;
+    }
+    Ok(ModelSpec::Config(Box::new(cfg)))
+}
+
+fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
     let d = TrainConfig::default();
-    TrainConfig {
-        model: gascn_core::train::ModelSpec::Preset(
-            a.preset.clone().unwrap_or_else(|| "small".into()),
-        ),
+    Ok(TrainConfig {
+        model: model_spec(
+            a.preset.as_deref().unwrap_or("small"),
+            a.encoder.as_deref(),
+            a.decoder.as_deref(),
+        )?,
+        precision: match &a.precision {
+            Some(p) => p.parse()?,
+            None => d.precision,
+        },
         epochs: a.epochs.unwrap_or(d.epochs),
         batch_size: a.batch.unwrap_or(d.batch_size),
         lr: a.lr.unwrap_or(d.lr),
@@ -29,7 +55,7 @@ fn new_config(a: &TrainArgs) -> TrainConfig {
         augment: !a.no_augment,
         threads: a.threads,
         ..d
-    }
+    })
 }
 
 pub(super) fn train(a: &TrainArgs) -> Result<()> {
@@ -64,24 +90,40 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
                 out.display()
             );
         }
-        Trainer::new(new_config(a), data, out).context("starting the run")?
+        Trainer::new(new_config(a)?, data, out).context("starting the run")?
     };
-    ctrlc::set_handler(|| {
-        if STOP.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-    })
-    .context("installing the Ctrl-C handler")?;
+    install_ctrlc()?;
+    let summary = run_with_progress(&mut trainer, a.json, None)?;
+    report(&summary, a.json)
+}
 
-    let bar = if a.json {
+fn install_ctrlc() -> Result<()> {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    let mut result = Ok(());
+    INSTALLED.call_once(|| {
+        result = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        })
+        .context("installing the Ctrl-C handler");
+    });
+    result
+}
+
+/// Runs `trainer` to its last epoch (or Ctrl-C) behind a progress bar whose lines start with
+/// `label`.
+fn run_with_progress(trainer: &mut Trainer, json: bool, label: Option<&str>) -> Result<Summary> {
+    let prefix = label.map(|l| format!("{l}: ")).unwrap_or_default();
+    let bar = if json {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(0)
     };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}  ETA {eta}",
-        )
+        ProgressStyle::with_template(&format!(
+            "{prefix}{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} steps  {{msg}}  ETA {{eta}}"
+        ))
         .context("progress template")?
         .progress_chars("=> "),
     );
@@ -106,7 +148,7 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
                 ));
             }
             Progress::Eval(r) => bar.println(format!(
-                "epoch {}: val CD-L1 ×1e3 {:.3}, F-score@0.01 {:.3} ({} objects)",
+                "{prefix}epoch {}: val CD-L1 ×1e3 {:.3}, F-score@0.01 {:.3} ({} objects)",
                 r.epoch,
                 r.cd_l1 * CD_L1_DISPLAY_SCALE,
                 r.f_score,
@@ -117,7 +159,11 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
         &STOP,
     )?;
     bar.finish_and_clear();
-    if a.json {
+    Ok(summary)
+}
+
+fn report(summary: &Summary, json: bool) -> Result<()> {
+    if json {
         let v = serde_json::json!({
             "epochs": summary.epochs,
             "steps": summary.steps,
@@ -148,4 +194,142 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The paper's §4.3 variants: (folder name, encoder, decoder).
+const VARIANTS: [(&str, &str, &str); 4] = [
+    ("gascn", "gat", "adaptive-grid"),
+    ("a-folding-decoder", "gat", "folding"),
+    ("b-pointnet-encoder", "pointnet", "adaptive-grid"),
+    ("pcn", "pointnet", "folding"),
+];
+
+pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
+    if !a.data.is_dir() {
+        bail!("dataset folder {} does not exist", a.data.display());
+    }
+    let chosen: Vec<_> = VARIANTS
+        .iter()
+        .filter(|(name, ..)| a.variants.is_empty() || a.variants.iter().any(|v| v == name))
+        .collect();
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    install_ctrlc()?;
+    let mut rows = Vec::new();
+    let mut run_dirs = Vec::new();
+    for (name, encoder, decoder) in chosen {
+        let dir = a.out.join(name);
+        let cfg = TrainConfig {
+            model: model_spec(&a.preset, Some(encoder), Some(decoder))?,
+            epochs: a.epochs,
+            batch_size: a.batch,
+            lr: a.lr,
+            seed: a.seed,
+            val_limit: Some(a.val_limit),
+            partial_points: a.partial_points,
+            device: a.device.clone(),
+            precision: a.precision.parse()?,
+            threads: a.threads,
+            ..TrainConfig::default()
+        };
+        let mut trainer = open_variant(&dir, cfg, &a.data)?;
+        let params = {
+            let vs = VarStore::new(Device::Cpu);
+            Gascn::new(&vs.root(), &trainer.config().model.resolve()?)?;
+            gascn_core::model::parameter_count(&vs)
+        };
+        let summary = run_with_progress(&mut trainer, a.json, Some(name))?;
+        run_dirs.push(dir.clone());
+        let log = read_log(dir.join(gascn_core::train::log::LOG_FILE))?;
+        let best = log
+            .evals
+            .iter()
+            .min_by(|x, y| x.cd_l1.total_cmp(&y.cd_l1))
+            .cloned();
+        rows.push(serde_json::json!({
+            "variant": name,
+            "encoder": encoder,
+            "decoder": decoder,
+            "parameters": params,
+            "epochs": summary.epochs,
+            "elapsed_s": summary.elapsed_s,
+            "best_epoch": best.as_ref().map(|e| e.epoch),
+            "best_cd_l1": best.as_ref().map(|e| e.cd_l1),
+            "best_cd_l2": best.as_ref().map(|e| e.cd_l2),
+            "best_f_score": best.as_ref().map(|e| e.f_score),
+        }));
+        if summary.stopped {
+            println!("stopped in {name}; rerun the same command to continue",);
+            return Ok(());
+        }
+    }
+    let table = serde_json::json!({
+        "preset": a.preset,
+        "data": a.data,
+        "variants": rows,
+    });
+    let json_path = a.out.join("ablation.json");
+    gascn_core::io::write_atomic(&json_path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &table)
+            .map_err(|e| gascn_core::Error::io(&json_path, e.into()))?;
+        Ok(())
+    })?;
+    if a.json {
+        println!("{table}");
+    } else {
+        println!(
+            "{:<20} {:>10} {:>7} {:>14} {:>14} {:>8}",
+            "variant", "params", "epochs", "CD-L1 ×1e3", "CD-L2 ×1e4", "F@1%"
+        );
+        for r in table["variants"].as_array().into_iter().flatten() {
+            let f = |k: &str, s: f64| {
+                r[k].as_f64()
+                    .map_or("-".into(), |v| format!("{:.3}", v * s))
+            };
+            println!(
+                "{:<20} {:>10} {:>7} {:>14} {:>14} {:>8}",
+                r["variant"].as_str().unwrap_or("?"),
+                r["parameters"],
+                r["epochs"],
+                f("best_cd_l1", CD_L1_DISPLAY_SCALE),
+                f("best_cd_l2", CD_L2_DISPLAY_SCALE),
+                f("best_f_score", 1.0),
+            );
+        }
+        println!("wrote {}", json_path.display());
+    }
+    super::plot::plot_runs(&run_dirs, &a.out, 0)
+}
+
+/// Resumes the variant's run in `dir`, or starts it when it has no checkpoint yet.
+fn open_variant(dir: &Path, cfg: TrainConfig, data: &Path) -> Result<Trainer> {
+    if dir.join(gascn_core::train::trainer::LAST_FILE).is_file() {
+        let mut t = Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
+        if t.config().model != cfg.model || t.config().batch_size != cfg.batch_size {
+            bail!(
+                "{} holds a run with another network or batch size; use a new --out",
+                dir.display()
+            );
+        }
+        t.set_epochs(cfg.epochs)?;
+        return Ok(t);
+    }
+    // A run killed before its first checkpoint left only config.json and an empty log:
+    // nothing to keep, so start it again.
+    if dir.exists() {
+        for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+            let entry = entry?;
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name != "config.json" && name != "log.jsonl" {
+                bail!(
+                    "{} holds {name} but no checkpoint; it is not an interrupted ablation run, remove it or use a new --out",
+                    dir.display()
+                );
+            }
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("removing {}", entry.path().display()))?;
+        }
+    }
+    Trainer::new(cfg, data, dir).with_context(|| format!("starting {}", dir.display()))
 }

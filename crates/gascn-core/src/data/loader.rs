@@ -375,7 +375,7 @@ fn make_sample(
 ///
 /// # Panics
 /// Never for `n > 0`; returns an empty vector for empty `points`.
-pub fn resample(points: &[Point3], n: usize, rng: &mut ChaCha8Rng) -> Vec<Point3> {
+pub fn resample<T: Copy>(points: &[T], n: usize, rng: &mut ChaCha8Rng) -> Vec<T> {
     if points.is_empty() {
         return Vec::new();
     }

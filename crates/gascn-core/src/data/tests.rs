@@ -418,7 +418,7 @@ fn resample_is_exact_size_and_uses_only_input_points() {
     assert_eq!(up.len(), 25);
     let uniq: HashSet<u32> = up.iter().map(|p| p[0] as u32).collect();
     assert_eq!(uniq.len(), 10, "every input point kept when upsampling");
-    assert!(resample(&[], 5, &mut rng).is_empty());
+    assert!(resample::<Point3>(&[], 5, &mut rng).is_empty());
 }
 
 mod make_plan {

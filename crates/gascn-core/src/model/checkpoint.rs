@@ -96,6 +96,11 @@ struct Parsed {
 
 fn parse(path: &Path) -> Result<Parsed> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_bytes(bytes, path)
+}
+
+/// Parses checkpoint bytes; `path` only names them in errors.
+fn parse_bytes(bytes: Vec<u8>, path: &Path) -> Result<Parsed> {
     let bad = |problem: String| Error::format(path, FORMAT, problem);
     if bytes.len() < 8 {
         return Err(bad(format!(
@@ -160,8 +165,36 @@ pub fn load_checkpoint(
     device: Device,
 ) -> Result<(nn::VarStore, ModelConfig, Gascn)> {
     let path = path.as_ref();
+    build(parse(path)?, path, device)
+}
+
+/// [`load_checkpoint`] from bytes already in memory (a model embedded in the binary);
+/// `name` stands for the file in errors.
+///
+/// # Errors
+/// As [`load_checkpoint`], without [`Error::Io`].
+pub fn load_checkpoint_bytes(
+    bytes: &[u8],
+    name: impl AsRef<Path>,
+    device: Device,
+) -> Result<(nn::VarStore, ModelConfig, Gascn)> {
+    let path = name.as_ref();
+    build(parse_bytes(bytes.to_vec(), path)?, path, device)
+}
+
+/// The metadata of checkpoint bytes (see [`read_metadata`]).
+///
+/// # Errors
+/// [`Error::Format`] for corrupt bytes.
+pub fn read_metadata_bytes(
+    bytes: &[u8],
+    name: impl AsRef<Path>,
+) -> Result<BTreeMap<String, String>> {
+    Ok(parse_bytes(bytes.to_vec(), name.as_ref())?.metadata)
+}
+
+fn build(p: Parsed, path: &Path, device: Device) -> Result<(nn::VarStore, ModelConfig, Gascn)> {
     let bad = |problem: String| Error::format(path, FORMAT, problem);
-    let p = parse(path)?;
     let cfg_json = p.metadata.get(CONFIG_KEY).ok_or_else(|| {
         bad(format!(
             "no {CONFIG_KEY} in the metadata: not a gascn checkpoint"

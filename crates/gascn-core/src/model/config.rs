@@ -135,9 +135,15 @@ impl ModelConfig {
     ///
     /// Widths (not given by the paper; chosen PCN-like so the count matches Table 2):
     /// GAT d = 256; `M_θ1` 3→128→256; `M_θ2` 1024→512→1024 (latent 1024); coarse FC
-    /// 1024→1024→1024→3072; GCN 3→128; `C_map` 3→128→256; `G_map` 1024→512→256;
+    /// 1024→1024→1280→3072; GCN 3→128; `C_map` 3→128→256; `G_map` 1024→512→256;
     /// `M_φ1` 640→512→512; `M_φ2` 512→256→3; `M_φσ` 1152→512→256→1; refinement
-    /// 6→1024→1024→3. Trainable parameters: 9,527,815 (Table 2: 9.60M, −0.75 %).
+    /// 6→256→256→3. Trainable parameters: 9,585,159 (Table 2: 9.60M, −0.16 %).
+    ///
+    /// Where the parameters sit decides the speed: the refinement runs on every one of the
+    /// 16,384 fine points, the coarse FC once per cloud. A 1024-wide refinement would cost
+    /// 35 GFLOP per cloud (≈ 250 ms on 2 CPU cores) for 1M parameters; the same million in the
+    /// coarse FC costs 1 MFLOP. So the refinement is 256 wide and the coarse FC carries the
+    /// rest of the Table 2 budget.
     #[must_use]
     pub fn paper() -> Self {
         ModelConfig {
@@ -150,7 +156,7 @@ impl ModelConfig {
             fuse_hidden: vec![512],
             latent: 1024,
             coarse: 1024,
-            coarse_fc: vec![1024, 1024],
+            coarse_fc: vec![1024, 1280],
             coarse_k: 5,
             gcn_dim: 128,
             c_map: vec![128, 256],
@@ -160,7 +166,7 @@ impl ModelConfig {
             phi_sigma_hidden: vec![512, 256],
             grid_size: 4,
             grid_side: 0.1,
-            refine_hidden: vec![1024, 1024],
+            refine_hidden: vec![256, 256],
             folding_hidden: vec![512, 512],
             negative_slope: 0.2,
         }
@@ -185,6 +191,7 @@ impl ModelConfig {
         ModelConfig {
             encoder: EncoderKind::PointNet,
             decoder: DecoderKind::Folding,
+            coarse_fc: vec![1024, 1024],
             ..ModelConfig::paper()
         }
     }

@@ -5,9 +5,10 @@ use super::config::ModelConfig;
 use super::encoder::concat_global;
 use super::graph::{knn_graph, Graph};
 use super::mlp::{leaky_relu, Mlp, MlpConfig};
+use super::precision;
 use crate::error::Result;
 use crate::grid::{self, GridConfig};
-use tch::{nn, Tensor};
+use tch::{nn, Kind, Tensor};
 
 /// The coarse decoder (§3.2.1, after PCN): FC layers `latent → … → 3·M`, LeakyReLU between.
 /// Variables under `coarse/<i>`.
@@ -70,10 +71,8 @@ impl Gcn {
     /// [`crate::Error::Torch`] from libtorch.
     pub fn forward(&self, x: &Tensor, graph: &Graph) -> Result<Tensor> {
         let mean = graph.gather(x)?.f_mean_dim(2, false, None)?; // [B, M, D]
-        leaky_relu(
-            &mean.f_linear(&self.lin.ws, self.lin.bs.as_ref())?,
-            self.negative_slope,
-        )
+        let y = precision::linear(&mean, &self.lin.ws, self.lin.bs.as_ref())?;
+        leaky_relu(&precision::to_kind(&y, Kind::Float)?, self.negative_slope)
     }
 }
 

@@ -2,6 +2,7 @@
 
 use super::graph::Graph;
 use super::mlp::leaky_relu;
+use super::precision;
 use crate::error::Result;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Tensor};
@@ -73,9 +74,9 @@ impl Gat {
     /// # Errors
     /// As [`Gat::forward`].
     pub fn forward_with_attention(&self, h: &Tensor, graph: &Graph) -> Result<(Tensor, Tensor)> {
-        let z = h.f_matmul(&self.w)?; // Eq. 1, [B, N, d]
-                                      // Eq. 2 without the [B, N, K, 2d] concatenation: aᵀ[z_i ‖ z_j] = a₁ᵀz_i + a₂ᵀz_j, so
-                                      // score every node once on each side and gather only the scalar of each neighbour.
+        let z = precision::matmul_f32(h, &self.w)?; // Eq. 1, [B, N, d]
+                                                    // Eq. 2 without the [B, N, K, 2d] concatenation: aᵀ[z_i ‖ z_j] = a₁ᵀz_i + a₂ᵀz_j, so
+                                                    // score every node once on each side and gather only the scalar of each neighbour.
         let s_dst = z.f_matmul(&self.a_src)?; // [B, N]: a₁ᵀz_i, the receiving node i
         let s_nb = graph.gather(&z.f_matmul(&self.a_dst)?)?; // [B, N, K]: a₂ᵀz_j
         let e = leaky_relu(&s_nb.f_add(&s_dst.f_unsqueeze(-1)?)?, self.negative_slope)?;

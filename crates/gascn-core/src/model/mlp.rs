@@ -1,9 +1,10 @@
 //! The point-wise shared MLP `M_θ` of PointNet (§3.1.3): Linear layers over the last
 //! dimension, the same weights for every point, LeakyReLU between layers.
 
+use super::precision;
 use crate::error::Result;
 use serde::{Deserialize, Serialize};
-use tch::{nn, Tensor};
+use tch::{nn, Kind, Tensor};
 
 /// `max(x, slope·x)`: LeakyReLU with a chosen negative slope (tch's `leaky_relu` fixes 0.01).
 ///
@@ -88,7 +89,8 @@ impl Mlp {
         self.layers.last().map_or(0, |l| l.ws.size()[0])
     }
 
-    /// Applies the layers to the last dimension.
+    /// Applies the layers to the last dimension, in the thread's [`precision::Precision`]; the
+    /// output is fp32.
     ///
     /// # Shapes
     /// `[..., in_dim] -> [..., widths.last()]`.
@@ -99,11 +101,12 @@ impl Mlp {
         let n = self.layers.len();
         let mut h = x.shallow_clone();
         for (i, l) in self.layers.iter().enumerate() {
-            h = h.f_linear(&l.ws, l.bs.as_ref())?;
+            h = precision::linear(&h, &l.ws, l.bs.as_ref())?;
             if i + 1 < n || self.final_activation {
                 h = leaky_relu(&h, self.negative_slope)?;
             }
         }
-        Ok(h)
+        // The chain may have run in bf16; what leaves an MLP is always fp32.
+        precision::to_kind(&h, Kind::Float)
     }
 }

@@ -22,9 +22,11 @@ pub mod folding;
 pub mod gat;
 pub mod graph;
 pub mod mlp;
+pub mod precision;
 
 pub use checkpoint::{load_checkpoint, save_checkpoint};
 pub use config::{DecoderKind, EncoderKind, ModelConfig};
+pub use precision::Precision;
 
 use crate::error::{Error, Result};
 use decoder::AdaptiveGridDecoder;
@@ -65,6 +67,7 @@ pub struct Gascn {
     /// The decoder, variables under `decoder`.
     pub decoder: Decoder,
     config: ModelConfig,
+    precision: Precision,
 }
 
 impl Gascn {
@@ -85,7 +88,20 @@ impl Gascn {
             encoder,
             decoder,
             config: cfg.clone(),
+            precision: Precision::Fp32,
         })
+    }
+
+    /// The arithmetic of the Linear layers in [`Gascn::forward`], [`Gascn::encode`] and
+    /// [`Gascn::decode`] (default fp32; see [`precision`]). Weights stay fp32 either way.
+    pub fn set_precision(&mut self, precision: Precision) {
+        self.precision = precision;
+    }
+
+    /// The precision set by [`Gascn::set_precision`].
+    #[must_use]
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// The configuration the network was built from.
@@ -126,7 +142,8 @@ impl Gascn {
     /// As [`Gascn::forward`].
     pub fn encode(&self, input: &Tensor, lengths: Option<&[i64]>) -> Result<Tensor> {
         let (xyz, lens, mask) = self.prepare(input, lengths)?;
-        self.encoder.forward(&xyz, &lens, mask.as_ref())
+        self.precision
+            .scope(|| self.encoder.forward(&xyz, &lens, mask.as_ref()))
     }
 
     /// Completes a batch of partial clouds.
@@ -164,6 +181,10 @@ impl Gascn {
                 got: format!("{size:?}"),
             });
         }
+        self.precision.scope(|| self.decode_in_scope(latent))
+    }
+
+    fn decode_in_scope(&self, latent: &Tensor) -> Result<Output> {
         match &self.decoder {
             Decoder::AdaptiveGrid(d) => {
                 let o = d.forward(latent)?;

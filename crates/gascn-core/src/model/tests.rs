@@ -45,11 +45,11 @@ fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
 fn parameter_counts_match_the_papers() {
     let paper = count(&ModelConfig::paper()) as f64;
     assert!((paper / 9.60e6 - 1.0).abs() < 0.05, "paper: {paper}");
-    assert_eq!(paper as i64, 9_527_815, "documented in ModelConfig::paper");
+    assert_eq!(paper as i64, 9_585_159, "documented in ModelConfig::paper");
     let pcn = count(&ModelConfig::pcn()) as f64;
     assert!((pcn / 6.85e6 - 1.0).abs() < 0.02, "pcn: {pcn}");
     assert_eq!(pcn as i64, 6_861_059);
-    assert_eq!(count(&ModelConfig::bottle()), 9_527_815);
+    assert_eq!(count(&ModelConfig::bottle()), 9_585_159);
     assert_eq!(count(&ModelConfig::small()), 528_295);
     assert_eq!(count(&ModelConfig::tiny()), 36_343);
 }
@@ -439,4 +439,38 @@ fn checkpoint_round_trip_is_bit_identical() {
     );
     let e = load_checkpoint(dir.path().join("missing.safetensors"), Device::Cpu).unwrap_err();
     assert!(matches!(e, Error::Io { .. }));
+}
+
+#[test]
+fn bf16_forward_is_close_to_fp32_for_every_variant() {
+    for (enc, dec) in [
+        (EncoderKind::Gat, DecoderKind::AdaptiveGrid),
+        (EncoderKind::PointNet, DecoderKind::Folding),
+    ] {
+        let cfg = ModelConfig {
+            encoder: enc,
+            decoder: dec,
+            ..ModelConfig::tiny()
+        };
+        let (_vs, mut model) = build(&cfg, 3);
+        let x = cloud(2, 96, 4);
+        let exact = tch::no_grad(|| model.forward(&x, None)).unwrap();
+        model.set_precision(Precision::Bf16);
+        let approx = tch::no_grad(|| model.forward(&x, None)).unwrap();
+        // Outputs are fp32 (the loss sees fp32), and the scope did not leak out of forward.
+        assert_eq!(approx.fine.kind(), Kind::Float);
+        assert_eq!(Precision::current(), Precision::Fp32);
+        let scale = exact.fine.abs().max().double_value(&[]);
+        let err = max_abs_diff(&exact.fine, &approx.fine) / scale;
+        // bf16 keeps 8 mantissa bits (~0.4 % per rounding); a few layers compound it.
+        assert!(err < 0.05, "{enc:?}/{dec:?}: relative error {err}");
+        assert!(err > 0.0, "bf16 changed nothing: the switch is not wired");
+        if let Some(n) = &approx.normals {
+            let len = n.norm_scalaropt_dim(2, [-1], false);
+            assert!(
+                max_abs_diff(&len, &len.ones_like()) < 1e-5,
+                "normals stay unit in fp32"
+            );
+        }
+    }
 }

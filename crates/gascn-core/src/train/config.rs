@@ -2,7 +2,7 @@
 //! Serialised to `RUN_DIR/config.json` so a run can be resumed from its folder alone.
 
 use crate::error::{Error, Result};
-use crate::model::ModelConfig;
+use crate::model::{ModelConfig, Precision};
 use serde::{Deserialize, Serialize};
 
 use super::loss::LossConfig;
@@ -111,6 +111,10 @@ pub struct TrainConfig {
     /// reproduce an uninterrupted run bit for bit only with the same device and threads.
     #[serde(default)]
     pub threads: Option<usize>,
+    /// Arithmetic of the network's Linear layers in training and validation (default fp32;
+    /// bf16 keeps fp32 weights, optimiser state and loss, see [`crate::model::precision`]).
+    #[serde(default)]
+    pub precision: Precision,
 }
 
 fn default_model() -> ModelSpec {
@@ -169,6 +173,7 @@ impl Default for TrainConfig {
             val_limit: default_val_limit(),
             device: default_device(),
             threads: None,
+            precision: Precision::Fp32,
         }
     }
 }

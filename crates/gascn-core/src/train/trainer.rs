@@ -231,7 +231,8 @@ impl Trainer {
         fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
         tch::manual_seed(config.seed as i64);
         let vs = nn::VarStore::new(device);
-        let model = Gascn::new(&vs.root(), &model_cfg)?;
+        let mut model = Gascn::new(&vs.root(), &model_cfg)?;
+        model.set_precision(config.precision);
         let params = trainable(&vs);
         let moments = params
             .iter()
@@ -284,7 +285,8 @@ impl Trainer {
             .ok_or_else(|| Error::format(&last, "safetensors", format!("no {STATE_KEY}")))?;
         let state: TrainState =
             serde_json::from_str(state_json).map_err(|e| json_err(&last, &e))?;
-        let (vs, model_cfg, model) = load_checkpoint(&last, device)?;
+        let (vs, model_cfg, mut model) = load_checkpoint(&last, device)?;
+        model.set_precision(run.train.precision);
         let params = trainable(&vs);
         let optim_path = run_dir.join(&state.optimizer);
         let mut stored: BTreeMap<String, Tensor> = Tensor::read_safetensors(&optim_path)

@@ -1,0 +1,354 @@
+//! End-to-end tests of `gascn-cli complete`: one scan, batch jobs, failures, kills, shards.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use gascn_core::io::{read_point_cloud, write_point_cloud};
+use gascn_core::{Point3, PointCloud};
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {
+        panic!(
+            "JSON output; stderr: {}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/data/006_mustard_bottle_partial.pcd")
+}
+
+/// A visible cap of a ball: what a camera sees.
+fn cap(n: usize, r: f32, c: Point3) -> Vec<Point3> {
+    (0..n)
+        .map(|i| {
+            let z = (i as f32 + 0.5) / n as f32;
+            let phi = i as f32 * 2.399_963;
+            let rho = (1.0 - z * z).sqrt();
+            [
+                c[0] + r * rho * phi.cos(),
+                c[1] + r * rho * phi.sin(),
+                c[2] + r * z,
+            ]
+        })
+        .collect()
+}
+
+/// `n` good clouds in nested folders, one corrupt file and one with too few points.
+fn scans(dir: &Path, n: usize) {
+    for i in 0..n {
+        let sub = dir.join(if i % 2 == 0 { "a" } else { "b/c" });
+        std::fs::create_dir_all(&sub).unwrap();
+        let ext = ["ply", "pcd", "npy", "xyz"][i % 4];
+        let cloud = PointCloud::from_points(cap(
+            300 + 10 * i,
+            0.05 + 0.01 * i as f32,
+            [0.0, 0.0, 0.1 * i as f32],
+        ));
+        write_point_cloud(sub.join(format!("scan{i:02}.{ext}")), &cloud).unwrap();
+    }
+    std::fs::write(
+        dir.join("a/corrupt.ply"),
+        b"ply\nformat ascii 1.0\nelement vertex 5\nend_header\n1 2\n",
+    )
+    .unwrap();
+    write_point_cloud(
+        dir.join("a/tiny.pcd"),
+        &PointCloud::from_points(cap(5, 0.1, [0.0; 3])),
+    )
+    .unwrap();
+    std::fs::write(dir.join("a/notes.md"), b"not a cloud: ignored").unwrap();
+}
+
+fn outputs(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+#[test]
+fn one_scan_with_normals_coarse_and_picture() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("done.ply");
+    let coarse = tmp.path().join("coarse.pcd");
+    let png = tmp.path().join("view.png");
+    let input = example();
+    let r = cli(&[
+        "complete",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--coarse",
+        coarse.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+        "--device",
+        "cpu",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v = json(&r);
+    let partial = read_point_cloud(&input).unwrap();
+    assert_eq!(v["input_points"].as_u64().unwrap() as usize, partial.len());
+    let done = read_point_cloud(&out).unwrap();
+    assert_eq!(v["output_points"].as_u64().unwrap() as usize, done.len());
+    assert!(done.len() >= 4096);
+    let normals = done.normals.as_ref().expect("normals written");
+    assert!(normals
+        .iter()
+        .all(|n| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-3));
+    // In the scan's own units: the completion overlaps the partial (metres, not normalized).
+    let (lo, hi) = partial.bounds().unwrap();
+    let (dlo, dhi) = done.bounds().unwrap();
+    for d in 0..3 {
+        assert!(
+            dlo[d] < hi[d] && dhi[d] > lo[d],
+            "axis {d}: {dlo:?}..{dhi:?} vs {lo:?}..{hi:?}"
+        );
+        assert!(
+            dhi[d] - dlo[d] < 4.0 * (hi[d] - lo[d]).max(0.05),
+            "axis {d} blew up"
+        );
+    }
+    assert!(read_point_cloud(&coarse).unwrap().len() >= 256);
+    assert!(image::open(&png).unwrap().width() > 0);
+    // --points subsamples; more than the model makes is refused.
+    let few = tmp.path().join("few.xyz");
+    let r = cli(&[
+        "complete",
+        input.to_str().unwrap(),
+        "-o",
+        few.to_str().unwrap(),
+        "--points",
+        "1000",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(read_point_cloud(&few).unwrap().len(), 1000);
+    let r = cli(&[
+        "complete",
+        input.to_str().unwrap(),
+        "-o",
+        few.to_str().unwrap(),
+        "--points",
+        "999999",
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--points"));
+}
+
+#[test]
+fn bad_single_inputs_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.ply");
+    std::fs::write(&bad, b"nonsense").unwrap();
+    let r = cli(&[
+        "complete",
+        bad.to_str().unwrap(),
+        "-o",
+        tmp.path().join("o.ply").to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("bad.ply"));
+    assert!(!tmp.path().join("o.ply").exists(), "no half-written output");
+    let r = cli(&["complete", tmp.path().to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--out-dir"));
+    let r = cli(&[
+        "complete",
+        "/no/such.ply",
+        "--out-dir",
+        tmp.path().to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("/no/such.ply"));
+    let r = cli(&[
+        "complete",
+        example().to_str().unwrap(),
+        "--model",
+        "/no/model.safetensors",
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("/no/model.safetensors"));
+}
+
+#[test]
+fn batch_job_reports_failures_resumes_and_shards() {
+    let tmp = tempfile::tempdir().unwrap();
+    let input = tmp.path().join("in");
+    scans(&input, 6);
+    let out = tmp.path().join("out");
+    let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let r = cli(&[
+        "complete",
+        i,
+        "--out-dir",
+        o,
+        "--batch",
+        "4",
+        "--device",
+        "cpu",
+        "--json",
+    ]);
+    assert_eq!(r.status.code(), Some(1), "failures give exit 1");
+    let v = json(&r);
+    assert_eq!(v["inputs"], 8);
+    assert_eq!(v["completed"], 6);
+    let failed = v["failed"].as_array().unwrap();
+    assert_eq!(failed.len(), 2);
+    let reasons: String = failed
+        .iter()
+        .map(|f| f["reason"].as_str().unwrap())
+        .collect();
+    assert!(
+        reasons.contains("corrupt.ply") && reasons.contains("points"),
+        "{reasons}"
+    );
+    let written = outputs(&out);
+    assert_eq!(written.len(), 6);
+    assert!(written.iter().all(|p| p.extension().unwrap() == "ply"));
+    assert!(out.join("b/c/scan01.ply").is_file(), "folders are mirrored");
+    // The batch output equals completing the file alone.
+    let single = tmp.path().join("single.ply");
+    let r = cli(&[
+        "complete",
+        input.join("a/scan00.ply").to_str().unwrap(),
+        "-o",
+        single.to_str().unwrap(),
+        "--device",
+        "cpu",
+    ]);
+    assert!(r.status.success());
+    let (x, y) = (
+        read_point_cloud(&single).unwrap(),
+        read_point_cloud(out.join("a/scan00.ply")).unwrap(),
+    );
+    let worst = x
+        .points
+        .iter()
+        .zip(&y.points)
+        .map(|(p, q)| (0..3).map(|d| (p[d] - q[d]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max);
+    assert!(worst < 1e-4, "{worst}");
+    // A rerun skips what is done and retries only the failures.
+    let v = json(&cli(&["complete", i, "--out-dir", o, "--json"]));
+    assert_eq!(
+        (v["completed"].as_u64(), v["skipped"].as_u64()),
+        (Some(0), Some(6))
+    );
+    assert_eq!(v["failed"].as_array().unwrap().len(), 2);
+    // Two shards cover the job exactly once.
+    let mut seen = 0;
+    for s in ["0/2", "1/2"] {
+        let dir = tmp.path().join(format!("shard{}", &s[..1]));
+        let v = json(&cli(&[
+            "complete",
+            i,
+            "--out-dir",
+            dir.to_str().unwrap(),
+            "--shard",
+            s,
+            "--json",
+        ]));
+        seen += v["completed"].as_u64().unwrap() + v["failed"].as_array().unwrap().len() as u64;
+    }
+    assert_eq!(seen, 8);
+    // An output folder inside the input folder is not read back as input.
+    let inner = input.join("completed");
+    let v = json(&cli(&[
+        "complete",
+        i,
+        "--out-dir",
+        inner.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(v["inputs"], 8);
+    let v = json(&cli(&[
+        "complete",
+        i,
+        "--out-dir",
+        inner.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(v["inputs"], 8);
+}
+
+#[test]
+fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let input = tmp.path().join("in");
+    std::fs::create_dir_all(&input).unwrap();
+    let n = 40;
+    for i in 0..n {
+        let cloud = PointCloud::from_points(cap(400, 0.1, [i as f32, 0.0, 0.0]));
+        write_point_cloud(input.join(format!("s{i:03}.ply")), &cloud).unwrap();
+    }
+    let out = tmp.path().join("out");
+    let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args([
+            "complete",
+            i,
+            "--out-dir",
+            o,
+            "--batch",
+            "1",
+            "--device",
+            "cpu",
+            "--threads",
+            "1",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !out.is_dir()
+        || outputs(&out)
+            .iter()
+            .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+            .count()
+            < 3
+    {
+        assert!(start.elapsed() < Duration::from_secs(120), "no outputs");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = outputs(&out)
+        .iter()
+        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .count();
+    // Every output present after the kill is a whole, readable cloud.
+    for p in outputs(&out) {
+        if !p.file_name().unwrap().to_string_lossy().starts_with('.') {
+            assert_eq!(read_point_cloud(&p).unwrap().len(), 4096, "{}", p.display());
+        }
+    }
+    let v = json(&cli(&["complete", i, "--out-dir", o, "--json"]));
+    assert_eq!(v["skipped"].as_u64().unwrap() as usize, before);
+    assert_eq!(v["completed"].as_u64().unwrap() as usize, n - before);
+    let all = outputs(&out);
+    assert_eq!(all.len(), n, "no temporary files left: {all:?}");
+}

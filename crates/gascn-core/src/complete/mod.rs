@@ -1,0 +1,446 @@
+//! Shape completion for users: [`Completer`] turns a partial scan, in its own units and frame,
+//! into a dense completed cloud with a normal per point.
+//!
+//! What happens to a cloud, in order (the same steps as training, see [`crate::data::frame`]):
+//!
+//! 1. When [`CompleterOptions::up`] is given, the cloud is rotated so that this direction
+//!    becomes the model's up axis (+z, the convention of the training data).
+//! 2. [`Normalization::from_partial`]: bounding-box centre to the origin, half-diagonal to 1.
+//! 3. The cloud is resampled to [`CompleterOptions::input_points`] (the training input size;
+//!    seeded, so the same cloud always gives the same output).
+//! 4. The network runs (no gradient) on the chosen device.
+//! 5. Everything is mapped back: points by the inverse similarity and rotation, normals by the
+//!    rotation, σ by the scale (so σ is in the scan's units).
+//!
+//! A [`Completer`] is `Send + Sync`. Calls from several threads are serialised on its one
+//! model: libtorch already spreads each forward over all intra-op threads, so running two at
+//! once on one CPU would only make both slower. For throughput, give many clouds to
+//! [`Completer::complete_batch`], which stacks them into device batches.
+
+use std::path::Path;
+use std::sync::Mutex;
+
+use nalgebra::{Rotation3, Unit, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use tch::{nn, Device, Kind, Tensor};
+
+use crate::cloud::{validate, Point3};
+use crate::data::loader::resample;
+use crate::data::Normalization;
+use crate::error::{Error, Result};
+use crate::model::checkpoint::{load_checkpoint, load_checkpoint_bytes, read_metadata_bytes};
+use crate::model::{Gascn, ModelConfig, Precision};
+
+/// The bundled default model: the `small` preset trained on procedural shapes and the YCB
+/// development meshes (see `MODEL_CARD.md` at the repository root).
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/gascn-small-default.safetensors");
+/// The name of [`DEFAULT_MODEL`] in messages.
+pub const DEFAULT_MODEL_NAME: &str = "gascn-small-default";
+
+/// How a [`Completer`] prepares clouds and runs the network.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompleterOptions {
+    /// `auto` (CUDA when libtorch sees a GPU, else CPU), `cpu`, `cuda` or `cuda:N`.
+    pub device: String,
+    /// Resample every input to this many points before the network (default 2,048, the
+    /// training size); `None` feeds each cloud as it is (batches are then padded and masked).
+    pub input_points: Option<usize>,
+    /// The scan's up direction (any length, in the scan's frame), e.g. minus gravity from the
+    /// robot's IMU. `None`: the scan is already z-up, like the training data.
+    pub up: Option<[f32; 3]>,
+    /// Arithmetic of the network's Linear layers (default fp32).
+    pub precision: Precision,
+    /// Clouds per forward pass in [`Completer::complete_batch`] (default 8).
+    pub batch_size: usize,
+    /// Seed of the input resampling (default 0).
+    pub seed: u64,
+}
+
+impl Default for CompleterOptions {
+    fn default() -> Self {
+        CompleterOptions {
+            device: "auto".into(),
+            input_points: Some(2048),
+            up: None,
+            precision: Precision::Fp32,
+            batch_size: 8,
+            seed: 0,
+        }
+    }
+}
+
+/// One completed cloud, in the input's units and frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Completion {
+    /// `P_c`, the coarse cloud `[M, 3]`.
+    pub coarse: Vec<Point3>,
+    /// `P_f`, the dense completed cloud `[M·g², 3]`.
+    pub fine: Vec<Point3>,
+    /// Unit normal of each fine point `[M·g², 3]`: the learned normal of the coarse point whose
+    /// grid patch the point grew from (Eq. 10). `None` for the folding decoder, which has none.
+    pub normals: Option<Vec<Point3>>,
+    /// Unit normal of each coarse point `[M, 3]` (adaptive-grid decoder only).
+    pub coarse_normals: Option<Vec<Point3>>,
+    /// σ of each coarse point's grid patch `[M]`, in the input's units (adaptive-grid only).
+    pub sigma: Option<Vec<f32>>,
+    /// Number of points of the input cloud.
+    pub input_points: usize,
+}
+
+/// The model-side state, behind the [`Completer`]'s lock.
+struct Inner {
+    model: Gascn,
+    _vs: nn::VarStore,
+}
+
+/// A loaded model that completes clouds. See the [module docs](self).
+pub struct Completer {
+    inner: Mutex<Inner>,
+    config: ModelConfig,
+    options: CompleterOptions,
+    device: Device,
+    name: String,
+}
+
+impl std::fmt::Debug for Completer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Completer")
+            .field("model", &self.name)
+            .field("device", &self.device)
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Completer {
+    /// Loads a checkpoint written by training (`best.safetensors`, `last.safetensors`) or by
+    /// [`crate::model::save_checkpoint`].
+    ///
+    /// # Errors
+    /// [`Error::Io`] / [`Error::Format`] naming the file; [`Error::InvalidArgument`] for
+    /// invalid options.
+    pub fn from_checkpoint(path: impl AsRef<Path>, options: CompleterOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let device = prepare(&options)?;
+        let (vs, config, model) = load_checkpoint(path, device)?;
+        Self::assemble(
+            vs,
+            config,
+            model,
+            options,
+            device,
+            path.display().to_string(),
+        )
+    }
+
+    /// Loads the bundled default model ([`DEFAULT_MODEL`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for invalid options; [`Error::Torch`] from libtorch.
+    pub fn default_model(options: CompleterOptions) -> Result<Self> {
+        let device = prepare(&options)?;
+        let (vs, config, model) = load_checkpoint_bytes(DEFAULT_MODEL, DEFAULT_MODEL_NAME, device)?;
+        Self::assemble(
+            vs,
+            config,
+            model,
+            options,
+            device,
+            DEFAULT_MODEL_NAME.into(),
+        )
+    }
+
+    /// The metadata stored with the bundled default model (training command, data, epochs).
+    ///
+    /// # Errors
+    /// [`Error::Format`] if the embedded bytes are corrupt (a broken build).
+    pub fn default_model_metadata() -> Result<std::collections::BTreeMap<String, String>> {
+        read_metadata_bytes(DEFAULT_MODEL, DEFAULT_MODEL_NAME)
+    }
+
+    fn assemble(
+        vs: nn::VarStore,
+        config: ModelConfig,
+        mut model: Gascn,
+        options: CompleterOptions,
+        device: Device,
+        name: String,
+    ) -> Result<Self> {
+        model.set_precision(options.precision);
+        Ok(Completer {
+            inner: Mutex::new(Inner { model, _vs: vs }),
+            config,
+            options,
+            device,
+            name,
+        })
+    }
+
+    /// The network's configuration.
+    #[must_use]
+    pub fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+
+    /// The options this completer was built with.
+    #[must_use]
+    pub fn options(&self) -> &CompleterOptions {
+        &self.options
+    }
+
+    /// The device the network runs on.
+    #[must_use]
+    pub fn device(&self) -> Device {
+        self.device
+    }
+
+    /// The checkpoint's path, or [`DEFAULT_MODEL_NAME`].
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The fewest input points a cloud may have (`k + 1` for the GAT encoder's graph).
+    #[must_use]
+    pub fn min_points(&self) -> usize {
+        self.config.min_points() as usize
+    }
+
+    /// Completes one cloud of any size ≥ [`Completer::min_points`].
+    ///
+    /// # Shapes
+    /// `points [N, 3]` in any units → [`Completion`] in the same units and frame.
+    ///
+    /// # Errors
+    /// [`Error::EmptyCloud`], [`Error::NonFinite`] or [`Error::InvalidArgument`] (too few
+    /// points, all points coincide) for unusable input; [`Error::Torch`] from libtorch.
+    pub fn complete(&self, points: &[Point3]) -> Result<Completion> {
+        let prepared = self.prepare_cloud(points)?;
+        let mut out = self.run(std::slice::from_ref(&prepared))?;
+        Ok(out.remove(0))
+    }
+
+    /// Completes many clouds of different sizes, [`CompleterOptions::batch_size`] per forward
+    /// pass. Each cloud gets its own result, so one unusable cloud does not fail the others;
+    /// results are in input order and equal what [`Completer::complete`] gives each cloud.
+    pub fn complete_batch(&self, clouds: &[&[Point3]]) -> Vec<Result<Completion>> {
+        let mut results: Vec<Option<Result<Completion>>> =
+            (0..clouds.len()).map(|_| None).collect();
+        let mut ready: Vec<(usize, Prepared)> = Vec::new();
+        for (i, c) in clouds.iter().enumerate() {
+            match self.prepare_cloud(c) {
+                Ok(p) => ready.push((i, p)),
+                Err(e) => results[i] = Some(Err(e)),
+            }
+        }
+        for chunk in ready.chunks(self.options.batch_size.max(1)) {
+            let prepared: Vec<Prepared> = chunk.iter().map(|(_, p)| p.clone()).collect();
+            match self.run(&prepared) {
+                Ok(done) => {
+                    for ((i, _), c) in chunk.iter().zip(done) {
+                        results[*i] = Some(Ok(c));
+                    }
+                }
+                Err(e) => {
+                    let msg = e.to_string();
+                    for (i, _) in chunk {
+                        results[*i] = Some(Err(Error::invalid("batch", msg.clone())));
+                    }
+                }
+            }
+        }
+        results
+            .into_iter()
+            .map(|r| r.unwrap_or_else(|| Err(Error::invalid("batch", "not completed"))))
+            .collect()
+    }
+
+    /// Steps 1–3 of the module docs.
+    fn prepare_cloud(&self, points: &[Point3]) -> Result<Prepared> {
+        validate(points, "points")?;
+        let min = self.min_points();
+        if points.len() < min {
+            return Err(Error::invalid(
+                "points",
+                format!(
+                    "{} points; this model needs at least {min} (its kNN graph has k = {})",
+                    points.len(),
+                    self.config.k
+                ),
+            ));
+        }
+        let rotation = match self.options.up {
+            None => None,
+            Some(up) => Some(up_rotation(up)?),
+        };
+        let mut local: Vec<Point3> = match &rotation {
+            None => points.to_vec(),
+            Some(r) => points.iter().map(|p| rotate(r, *p)).collect(),
+        };
+        let norm = Normalization::from_partial(&local)?;
+        norm.apply_all(&mut local);
+        if let Some(n) = self.options.input_points {
+            // Seeded by the options only, so one cloud always gives one answer.
+            let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
+            local = resample(&local, n.max(min), &mut rng);
+        }
+        Ok(Prepared {
+            points: local,
+            norm,
+            rotation,
+            input_points: points.len(),
+        })
+    }
+
+    /// Steps 4–5 for clouds already prepared.
+    fn run(&self, clouds: &[Prepared]) -> Result<Vec<Completion>> {
+        let b = clouds.len();
+        let n = clouds.iter().map(|c| c.points.len()).max().unwrap_or(0);
+        let mut flat = vec![0f32; b * n * 3];
+        let mut lengths = Vec::with_capacity(b);
+        for (i, c) in clouds.iter().enumerate() {
+            for (j, p) in c.points.iter().enumerate() {
+                flat[(i * n + j) * 3..(i * n + j) * 3 + 3].copy_from_slice(p);
+            }
+            lengths.push(c.points.len() as i64);
+        }
+        let uniform = lengths.iter().all(|&l| l == n as i64);
+        let input = Tensor::f_from_slice(&flat)?
+            .f_view([b as i64, n as i64, 3])?
+            .f_to(self.device)?;
+        let inner = self
+            .inner
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let out = tch::no_grad(|| {
+            inner
+                .model
+                .forward(&input, if uniform { None } else { Some(&lengths) })
+        })?;
+        drop(inner);
+        let coarse = to_points(&out.coarse)?;
+        let fine = to_points(&out.fine)?;
+        let normals = out.normals.as_ref().map(to_points).transpose()?;
+        let sigma = out.sigma.as_ref().map(to_values).transpose()?;
+        let m = self.config.coarse as usize;
+        let f = self.config.fine_points() as usize;
+        let per_patch = f / m;
+        let mut done = Vec::with_capacity(b);
+        for (i, c) in clouds.iter().enumerate() {
+            let back = |p: Point3| {
+                let q = c.norm.invert(p);
+                match &c.rotation {
+                    None => q,
+                    Some(r) => rotate_inverse(r, q),
+                }
+            };
+            let turn = |v: Point3| match &c.rotation {
+                None => v,
+                Some(r) => rotate_inverse(r, v),
+            };
+            let coarse_i: Vec<Point3> = coarse[i * m..(i + 1) * m]
+                .iter()
+                .map(|&p| back(p))
+                .collect();
+            let fine_i: Vec<Point3> = fine[i * f..(i + 1) * f].iter().map(|&p| back(p)).collect();
+            let coarse_normals = normals.as_ref().map(|nv| {
+                nv[i * m..(i + 1) * m]
+                    .iter()
+                    .map(|&v| turn(v))
+                    .collect::<Vec<_>>()
+            });
+            let fine_normals = coarse_normals.as_ref().map(|cn| {
+                cn.iter()
+                    .flat_map(|v| std::iter::repeat_n(*v, per_patch))
+                    .collect::<Vec<_>>()
+            });
+            let sigma_i = sigma.as_ref().map(|s| {
+                s[i * m..(i + 1) * m]
+                    .iter()
+                    .map(|v| v * c.norm.scale)
+                    .collect()
+            });
+            done.push(Completion {
+                coarse: coarse_i,
+                fine: fine_i,
+                normals: fine_normals,
+                coarse_normals,
+                sigma: sigma_i,
+                input_points: c.input_points,
+            });
+        }
+        Ok(done)
+    }
+}
+
+/// A cloud in the model's frame, with the maps back.
+#[derive(Debug, Clone)]
+struct Prepared {
+    points: Vec<Point3>,
+    norm: Normalization,
+    rotation: Option<Rotation3<f32>>,
+    input_points: usize,
+}
+
+fn prepare(options: &CompleterOptions) -> Result<Device> {
+    if options.batch_size == 0 {
+        return Err(Error::invalid("batch_size", "must be at least 1"));
+    }
+    if options.input_points == Some(0) {
+        return Err(Error::invalid(
+            "input_points",
+            "must be at least 1 (or None)",
+        ));
+    }
+    if let Some(up) = options.up {
+        up_rotation(up)?;
+    }
+    crate::device::parse_device(&options.device)
+}
+
+/// The rotation taking `up` onto +z.
+fn up_rotation(up: [f32; 3]) -> Result<Rotation3<f32>> {
+    let v = Vector3::from(up);
+    let len = v.norm();
+    if !(len.is_finite() && len > 1e-12) {
+        return Err(Error::invalid(
+            "up",
+            format!("{up:?} is not a direction (zero or non-finite)"),
+        ));
+    }
+    let z = Vector3::z();
+    Ok(Rotation3::rotation_between(&v, &z).unwrap_or_else(|| {
+        // Antiparallel: half a turn about x.
+        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::x()), std::f32::consts::PI)
+    }))
+}
+
+fn rotate(r: &Rotation3<f32>, p: Point3) -> Point3 {
+    let q = r * Vector3::from(p);
+    [q.x, q.y, q.z]
+}
+
+fn rotate_inverse(r: &Rotation3<f32>, p: Point3) -> Point3 {
+    let q = r.inverse_transform_vector(&Vector3::from(p));
+    [q.x, q.y, q.z]
+}
+
+fn to_values(t: &Tensor) -> Result<Vec<f32>> {
+    let flat = t
+        .f_to(Device::Cpu)?
+        .f_to_kind(Kind::Float)?
+        .f_contiguous()?
+        .f_reshape([-1])?;
+    Ok(Vec::<f32>::try_from(&flat)?)
+}
+
+fn to_points(t: &Tensor) -> Result<Vec<Point3>> {
+    Ok(to_values(t)?
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,234 @@
+use super::*;
+use crate::model::save_checkpoint;
+use std::collections::BTreeMap;
+
+/// A tiny random network saved to a checkpoint, so tests do not depend on trained weights.
+fn tiny_completer(options: CompleterOptions) -> (tempfile::TempDir, Completer) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("tiny.safetensors");
+    let cfg = ModelConfig::tiny();
+    let vs = nn::VarStore::new(Device::Cpu);
+    tch::manual_seed(7);
+    Gascn::new(&vs.root(), &cfg).unwrap();
+    save_checkpoint(&path, &vs, &cfg, &BTreeMap::new()).unwrap();
+    let c = Completer::from_checkpoint(&path, options).unwrap();
+    (dir, c)
+}
+
+fn cpu() -> CompleterOptions {
+    CompleterOptions {
+        device: "cpu".into(),
+        input_points: Some(256),
+        ..CompleterOptions::default()
+    }
+}
+
+/// A half sphere (what a camera sees of a ball) of radius `r` around `c`.
+fn cap(n: usize, r: f32, c: Point3) -> Vec<Point3> {
+    (0..n)
+        .map(|i| {
+            let t = (i as f32 + 0.5) / n as f32;
+            let z = t; // upper hemisphere
+            let phi = i as f32 * 2.399_963;
+            let rho = (1.0 - z * z).sqrt();
+            [
+                c[0] + r * rho * phi.cos(),
+                c[1] + r * rho * phi.sin(),
+                c[2] + r * z,
+            ]
+        })
+        .collect()
+}
+
+fn max_dist(a: &[Point3], b: &[Point3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (0..3).map(|d| (p[d] - q[d]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn sizes_and_normals() {
+    let (_d, c) = tiny_completer(cpu());
+    let out = c.complete(&cap(300, 0.05, [0.1, 0.2, 0.3])).unwrap();
+    let cfg = ModelConfig::tiny();
+    assert_eq!(out.coarse.len(), cfg.coarse as usize);
+    assert_eq!(out.fine.len(), cfg.fine_points() as usize);
+    assert_eq!(out.input_points, 300);
+    let normals = out.normals.unwrap();
+    assert_eq!(normals.len(), out.fine.len());
+    for n in &normals {
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        assert!((len - 1.0).abs() < 1e-4, "{len}");
+    }
+    assert!(out.sigma.unwrap().iter().all(|s| *s > 0.0));
+}
+
+#[test]
+fn output_follows_the_input_units_and_position() {
+    // complete(k·p + t) = k·complete(p) + t: the normalisation is undone exactly.
+    let (_d, c) = tiny_completer(cpu());
+    let base = cap(400, 1.0, [0.0; 3]);
+    let (k, t) = (0.07_f32, [1.5_f32, -2.0, 0.25]);
+    let moved: Vec<Point3> = base
+        .iter()
+        .map(|p| [0, 1, 2].map(|d| k * p[d] + t[d]))
+        .collect();
+    let a = c.complete(&base).unwrap();
+    let b = c.complete(&moved).unwrap();
+    let expect: Vec<Point3> = a
+        .fine
+        .iter()
+        .map(|p| [0, 1, 2].map(|d| k * p[d] + t[d]))
+        .collect();
+    assert!(
+        max_dist(&b.fine, &expect) < 1e-4,
+        "{}",
+        max_dist(&b.fine, &expect)
+    );
+    let (sa, sb) = (a.sigma.unwrap(), b.sigma.unwrap());
+    for (x, y) in sa.iter().zip(&sb) {
+        assert!(
+            (x * k - y).abs() <= 1e-4 * y.abs().max(1e-3),
+            "σ is in input units"
+        );
+    }
+    // Normals do not change under scaling and translation.
+    assert!(max_dist(&a.normals.unwrap(), &b.normals.unwrap()) < 1e-4);
+}
+
+#[test]
+fn the_up_option_rotates_in_and_out() {
+    // A scan whose up is +y completes like the z-up scan, rotated.
+    let (_d, c_z) = tiny_completer(cpu());
+    let (_d2, c_y) = tiny_completer(CompleterOptions {
+        up: Some([0.0, 2.0, 0.0]),
+        ..cpu()
+    });
+    let base = cap(400, 0.1, [0.0, 0.0, 0.5]);
+    // The rotation taking +z to +y: (x, y, z) → (x, z, −y).
+    let to_y = |p: Point3| [p[0], p[2], -p[1]];
+    let turned: Vec<Point3> = base.iter().map(|&p| to_y(p)).collect();
+    let a = c_z.complete(&base).unwrap();
+    let b = c_y.complete(&turned).unwrap();
+    let expect: Vec<Point3> = a.fine.iter().map(|&p| to_y(p)).collect();
+    assert!(
+        max_dist(&b.fine, &expect) < 1e-4,
+        "{}",
+        max_dist(&b.fine, &expect)
+    );
+    let na: Vec<Point3> = a.normals.unwrap().into_iter().map(to_y).collect();
+    assert!(max_dist(&b.normals.unwrap(), &na) < 1e-4);
+    // Antiparallel up (upside-down scan) works too, and a zero up is refused.
+    let flip = CompleterOptions {
+        up: Some([0.0, 0.0, -1.0]),
+        ..cpu()
+    };
+    assert!(tiny_completer(flip).1.complete(&base).is_ok());
+    let bad = CompleterOptions {
+        up: Some([0.0; 3]),
+        ..cpu()
+    };
+    assert!(Completer::default_model(bad).is_err());
+}
+
+#[test]
+fn batch_equals_single_and_isolates_bad_clouds() {
+    let (_d, c) = tiny_completer(CompleterOptions {
+        batch_size: 2,
+        ..cpu()
+    });
+    let a = cap(300, 0.05, [0.0; 3]);
+    let b = cap(500, 0.2, [1.0, 0.0, 0.0]);
+    let few = cap(3, 0.1, [0.0; 3]);
+    let nan = vec![[f32::NAN, 0.0, 0.0]; 50];
+    let d = cap(120, 1.0, [0.0, 0.0, -3.0]);
+    let results = c.complete_batch(&[&a, &few, &b, &nan, &d]);
+    assert_eq!(results.len(), 5);
+    assert!(matches!(results[1], Err(Error::InvalidArgument { .. })));
+    assert!(matches!(results[3], Err(Error::NonFinite { .. })));
+    for (cloud, r) in [(&a, &results[0]), (&b, &results[2]), (&d, &results[4])] {
+        let single = c.complete(cloud).unwrap();
+        let batched = r.as_ref().unwrap();
+        assert!(max_dist(&single.fine, &batched.fine) < 1e-4);
+        assert_eq!(batched.input_points, cloud.len());
+    }
+}
+
+#[test]
+fn unresampled_clouds_of_different_sizes_batch_by_padding() {
+    let (_d, c) = tiny_completer(CompleterOptions {
+        input_points: None,
+        ..cpu()
+    });
+    let a = cap(100, 0.05, [0.0; 3]);
+    let b = cap(333, 0.05, [0.0; 3]);
+    let r = c.complete_batch(&[&a, &b]);
+    for (cloud, res) in [(&a, &r[0]), (&b, &r[1])] {
+        let single = c.complete(cloud).unwrap();
+        assert!(max_dist(&single.fine, &res.as_ref().unwrap().fine) < 1e-4);
+    }
+}
+
+#[test]
+fn bad_input_and_options_are_errors() {
+    let (_d, c) = tiny_completer(cpu());
+    assert!(matches!(c.complete(&[]), Err(Error::EmptyCloud { .. })));
+    assert!(matches!(
+        c.complete(&vec![[0.5; 3]; 64]),
+        Err(Error::InvalidArgument { .. })
+    ));
+    let zero_batch = CompleterOptions {
+        batch_size: 0,
+        ..cpu()
+    };
+    assert!(Completer::default_model(zero_batch).is_err());
+    let dev = CompleterOptions {
+        device: "tpu".into(),
+        ..cpu()
+    };
+    assert!(Completer::default_model(dev).is_err());
+    let missing = Completer::from_checkpoint("/no/such.safetensors", cpu()).unwrap_err();
+    assert!(
+        missing.to_string().contains("/no/such.safetensors"),
+        "{missing}"
+    );
+}
+
+#[test]
+fn is_shareable_across_threads() {
+    fn assert_sync<T: Send + Sync>() {}
+    assert_sync::<Completer>();
+    let (_d, c) = tiny_completer(cpu());
+    let cloud = cap(300, 0.05, [0.0; 3]);
+    let want = c.complete(&cloud).unwrap();
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..3)
+            .map(|_| s.spawn(|| c.complete(&cloud).unwrap()))
+            .collect();
+        for h in handles {
+            assert_eq!(h.join().unwrap().fine, want.fine);
+        }
+    });
+}
+
+#[test]
+fn the_default_model_loads_and_completes() {
+    let c = Completer::default_model(cpu()).unwrap();
+    assert_eq!(c.name(), DEFAULT_MODEL_NAME);
+    let meta = Completer::default_model_metadata().unwrap();
+    assert!(meta.contains_key(crate::model::checkpoint::CONFIG_KEY));
+    let cloud = cap(1500, 0.04, [0.3, 0.1, 0.8]);
+    let out = c.complete(&cloud).unwrap();
+    assert_eq!(out.fine.len(), c.config().fine_points() as usize);
+    // A completion of a 4 cm ball stays near it (the model is trained; this catches a frame
+    // bug that would put the output at the origin or in normalized units).
+    let mean: Vec<f32> = (0..3)
+        .map(|d| out.fine.iter().map(|p| p[d]).sum::<f32>() / out.fine.len() as f32)
+        .collect();
+    assert!(
+        (mean[0] - 0.3).abs() < 0.05 && (mean[1] - 0.1).abs() < 0.05,
+        "{mean:?}"
+    );
+    assert!((mean[2] - 0.8).abs() < 0.08, "{mean:?}");
+}

@@ -1,0 +1,166 @@
+//! Mixed precision: the Linear layers' matrix products in bf16, everything else in fp32.
+//!
+//! libtorch's CPU autocast is not reachable through `tch` (its `autocast` toggles the CUDA
+//! one only), so the network does the same thing explicitly: inside a
+//! [`Precision::Bf16`] scope every Linear layer casts its input and weights to bf16 (on this
+//! project's CPUs oneDNN runs them on AMX tiles), runs its LeakyReLU chain in bf16, and hands
+//! an fp32 tensor back at the end of each MLP. Attention softmax, normalisation of the
+//! normals, σ, the grid's rotation and the loss stay in fp32, and the weights themselves (and
+//! Adam's moments) are always fp32: the casts are differentiable, so gradients reach the fp32
+//! master weights.
+//!
+//! The scope is thread-local, like PyTorch's autocast: [`crate::model::Gascn::forward`] enters
+//! its configured precision for the duration of the call.
+
+use serde::{Deserialize, Serialize};
+use std::cell::Cell;
+use std::fmt;
+use std::str::FromStr;
+use tch::{Kind, Tensor};
+
+use crate::error::{Error, Result};
+
+/// The arithmetic of the network's matrix products.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Everything in fp32.
+    #[default]
+    Fp32,
+    /// Linear layers in bf16 with fp32 weights, inputs to sensitive ops and outputs in fp32.
+    Bf16,
+}
+
+thread_local! {
+    static CURRENT: Cell<Precision> = const { Cell::new(Precision::Fp32) };
+}
+
+impl Precision {
+    /// The precision in force on this thread.
+    #[must_use]
+    pub fn current() -> Precision {
+        CURRENT.with(Cell::get)
+    }
+
+    /// Runs `f` with `self` in force on this thread, restoring the previous one afterwards
+    /// (also when `f` panics).
+    pub fn scope<T>(self, f: impl FnOnce() -> T) -> T {
+        struct Restore(Precision);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                CURRENT.with(|c| c.set(self.0));
+            }
+        }
+        let _restore = Restore(CURRENT.with(|c| c.replace(self)));
+        f()
+    }
+
+    /// The tensor kind of the matrix products.
+    #[must_use]
+    pub fn kind(self) -> Kind {
+        match self {
+            Precision::Fp32 => Kind::Float,
+            Precision::Bf16 => Kind::BFloat16,
+        }
+    }
+
+    /// The name used on the command line and in configs: `fp32` or `bf16`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::Fp32 => "fp32",
+            Precision::Bf16 => "bf16",
+        }
+    }
+}
+
+impl fmt::Display for Precision {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Precision {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "fp32" | "float32" | "f32" => Ok(Precision::Fp32),
+            "bf16" | "bfloat16" => Ok(Precision::Bf16),
+            other => Err(Error::invalid(
+                "precision",
+                format!("unknown precision {other:?} (expected fp32 or bf16)"),
+            )),
+        }
+    }
+}
+
+/// Casts `x` to `kind` unless it already is.
+pub(crate) fn to_kind(x: &Tensor, kind: Kind) -> Result<Tensor> {
+    if x.kind() == kind {
+        Ok(x.shallow_clone())
+    } else {
+        Ok(x.f_to_kind(kind)?)
+    }
+}
+
+/// `x · wsᵀ + bs` in the current precision; the result has the current precision's kind.
+pub(crate) fn linear(x: &Tensor, ws: &Tensor, bs: Option<&Tensor>) -> Result<Tensor> {
+    let kind = Precision::current().kind();
+    let x = to_kind(x, kind)?;
+    let ws = to_kind(ws, kind)?;
+    let bs = bs.map(|b| to_kind(b, kind)).transpose()?;
+    Ok(x.f_linear(&ws, bs.as_ref())?)
+}
+
+/// `x · w` in the current precision, returned in fp32.
+pub(crate) fn matmul_f32(x: &Tensor, w: &Tensor) -> Result<Tensor> {
+    let kind = Precision::current().kind();
+    let y = to_kind(x, kind)?.f_matmul(&to_kind(w, kind)?)?;
+    to_kind(&y, Kind::Float)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scope_sets_and_restores() {
+        assert_eq!(Precision::current(), Precision::Fp32);
+        let inner = Precision::Bf16.scope(|| {
+            let nested = Precision::Fp32.scope(Precision::current);
+            (Precision::current(), nested)
+        });
+        assert_eq!(inner, (Precision::Bf16, Precision::Fp32));
+        assert_eq!(Precision::current(), Precision::Fp32);
+    }
+
+    #[test]
+    fn parses_names() {
+        assert_eq!("bf16".parse::<Precision>().unwrap(), Precision::Bf16);
+        assert_eq!("FP32".parse::<Precision>().unwrap(), Precision::Fp32);
+        assert!("fp16".parse::<Precision>().is_err());
+    }
+
+    #[test]
+    fn bf16_linear_is_close_and_differentiable() {
+        let x = Tensor::randn([64, 32], (Kind::Float, tch::Device::Cpu));
+        let w = Tensor::randn([16, 32], (Kind::Float, tch::Device::Cpu)).set_requires_grad(true);
+        let exact = linear(&x, &w, None).unwrap();
+        let approx = Precision::Bf16.scope(|| linear(&x, &w, None).unwrap());
+        assert_eq!(approx.kind(), Kind::BFloat16);
+        let rel = (approx.to_kind(Kind::Float) - &exact)
+            .abs()
+            .max()
+            .double_value(&[])
+            / exact.abs().max().double_value(&[]);
+        assert!(rel < 2e-2, "relative error {rel}");
+        approx.to_kind(Kind::Float).sum(Kind::Float).backward();
+        let g = w.grad();
+        assert_eq!(
+            g.kind(),
+            Kind::Float,
+            "the master weight's gradient stays fp32"
+        );
+        assert!(g.abs().sum(Kind::Float).double_value(&[]) > 0.0);
+    }
+}

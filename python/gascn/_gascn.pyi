@@ -30,7 +30,10 @@ __all__ = [
     "knn_batch",
     "nearest",
     "read_point_cloud",
+    "read_point_cloud_bytes",
     "write_point_cloud",
+    "set_num_threads",
+    "get_num_threads",
     "densify",
     "Mesh",
     "View",
@@ -243,6 +246,13 @@ def knn_batch(
 ) -> list[tuple[NDArray[np.int64], NDArray[np.float32]]]: ...
 def nearest(a: ArrayLike, b: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
 def read_point_cloud(path: str | os.PathLike[str]) -> PointCloud: ...
+def read_point_cloud_bytes(
+    data: bytes | bytearray | memoryview,
+    name: str | os.PathLike[str],
+    format: str | None = None,
+) -> PointCloud: ...
+def set_num_threads(n: int) -> None: ...
+def get_num_threads() -> int: ...
 def write_point_cloud(
     path: str | os.PathLike[str],
     points: ArrayLike | PointCloud,

@@ -232,3 +232,14 @@ def test_evaluate(partial: NDArray[np.float32], mug: gascn.Mesh, completer: gasc
     assert 0.0 <= score["f_score"] <= 1.0 and score["n_pred"] == completer.fine_points
     with pytest.raises(gascn.InvalidArgumentError, match="`tau`"):
         gascn.evaluate(partial, partial, tau=0.0)
+
+
+def test_num_threads_round_trip() -> None:
+    before = gascn.get_num_threads()
+    try:
+        gascn.set_num_threads(1)
+        assert gascn.get_num_threads() == 1
+    finally:
+        gascn.set_num_threads(before)
+    with pytest.raises(gascn.InvalidArgumentError, match="at least 1"):
+        gascn.set_num_threads(0)

@@ -103,3 +103,29 @@ def test_point_cloud_is_frozen(rng: np.random.Generator) -> None:
         pc.points = np.zeros((1, 3))  # type: ignore[misc, assignment]
     with pytest.raises(ValueError, match="read-only"):
         pc.points[0, 0] = 1.0
+
+
+@pytest.mark.parametrize("ext", ["ply", "pcd", "npy", "xyz"])
+def test_read_point_cloud_bytes_is_read_point_cloud(tmp_path: Path, ext: str) -> None:
+    pts = np.random.default_rng(3).random((50, 3)).astype(np.float32)
+    path = tmp_path / f"c.{ext}"
+    gascn.write_point_cloud(path, pts)
+    data = path.read_bytes()
+    want = gascn.read_point_cloud(path).points
+    np.testing.assert_array_equal(gascn.read_point_cloud_bytes(data, path).points, want)
+    np.testing.assert_array_equal(
+        gascn.read_point_cloud_bytes(memoryview(data), "no-extension", format=ext).points, want
+    )
+
+
+def test_read_point_cloud_bytes_errors_name_the_source() -> None:
+    with pytest.raises(gascn.FormatError, match="s3://bucket/scan.ply"):
+        gascn.read_point_cloud_bytes(
+            b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+            b"property float z\nend_header\n1 2 3\n4 5\n",
+            "s3://bucket/scan.ply",
+        )
+    with pytest.raises(gascn.UnsupportedError, match="obj"):
+        gascn.read_point_cloud_bytes(b"", "mesh.obj")
+    with pytest.raises(gascn.InvalidArgumentError, match="format"):
+        gascn.read_point_cloud_bytes(b"", "a.ply", format="nope")

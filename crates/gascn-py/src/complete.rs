@@ -340,3 +340,33 @@ impl Completer {
         ))
     }
 }
+
+/// Sets the number of threads libtorch uses for the network (intra-op parallelism), for the
+/// whole process: every :class:`Completer` in it shares them.
+///
+/// Set it before the first completion. Useful where several processes share a machine
+/// (Ray actors, a worker pool): each takes its own slice of the cores instead of all of them.
+///
+/// Args:
+///     n: threads, at least 1.
+///
+/// Raises:
+///     InvalidArgumentError: ``n`` < 1.
+#[pyfunction]
+pub(crate) fn set_num_threads(n: i64) -> PyResult<()> {
+    if n < 1 {
+        return Err(core_err(Error::invalid(
+            "n",
+            format!("{n} threads; need at least 1"),
+        )));
+    }
+    tch::set_num_threads(i32::try_from(n).unwrap_or(i32::MAX));
+    Ok(())
+}
+
+/// The number of threads libtorch uses for the network in this process (see
+/// :func:`set_num_threads`).
+#[pyfunction]
+pub(crate) fn get_num_threads() -> i64 {
+    i64::from(tch::get_num_threads())
+}

@@ -6,6 +6,7 @@ use gascn_core::io::{self, Format};
 use numpy::prelude::*;
 use numpy::PyArray2;
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 use std::path::PathBuf;
 
 /// A point cloud: points with optional per-point normals and colours.
@@ -147,6 +148,51 @@ fn core_cloud(
 #[pyfunction]
 pub(crate) fn read_point_cloud(py: Python<'_>, path: PathBuf) -> PyResult<PointCloud> {
     let c = py.detach(|| io::read_point_cloud(&path)).py()?;
+    PointCloud::from_core(py, c)
+}
+
+/// Reads a point cloud from the bytes of a file (PLY, PCD, NPY or XYZ), as
+/// :func:`read_point_cloud` reads the file itself: for bytes that come from elsewhere (an
+/// object store, Ray's ``read_binary_files``, a network message).
+///
+/// Parsed with the GIL released.
+///
+/// Args:
+///     data: the file's bytes (``bytes``, ``bytearray`` or ``memoryview``).
+///     name: the file's name or path: its extension picks the format unless ``format`` is
+///         given, and every error message names it.
+///     format: ``"ply"``, ``"pcd"``, ``"npy"`` or ``"xyz"`` (any name :func:`write_point_cloud`
+///         accepts; the encoding comes from the data's own header); None picks it from ``name``.
+///
+/// Raises:
+///     FormatError: the data is malformed (the message names ``name`` and the problem).
+///     UnsupportedError: no ``format`` and an unknown extension, or an unsupported feature.
+///     InvalidArgumentError: unknown ``format``.
+///     EmptyCloudError, NonFiniteError: no points, or a NaN/inf coordinate.
+#[pyfunction]
+#[pyo3(signature = (data, name, format = None))]
+pub(crate) fn read_point_cloud_bytes(
+    py: Python<'_>,
+    data: &Bound<'_, PyAny>,
+    name: PathBuf,
+    format: Option<&str>,
+) -> PyResult<PointCloud> {
+    let format = match format {
+        Some(f) => Format::parse(f),
+        None => Format::from_path(&name),
+    }
+    .py()?;
+    // `bytes` is immutable, so it is parsed in place with the GIL released; other bytes-like
+    // objects (bytearray, memoryview) are copied into one first, as `bytes(data)` does (the
+    // buffer protocol is outside the stable ABI this module is built for).
+    let bytes: Bound<'_, PyBytes> = match data.cast::<PyBytes>() {
+        Ok(b) => b.clone(),
+        Err(_) => py.get_type::<PyBytes>().call1((data,))?.cast_into()?,
+    };
+    let slice = bytes.as_bytes();
+    let c = py
+        .detach(|| io::read_point_cloud_bytes(slice, format, &name))
+        .py()?;
     PointCloud::from_core(py, c)
 }
 

@@ -50,7 +50,10 @@ fn _gascn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(knn::knn_batch, m)?)?;
     m.add_function(wrap_pyfunction!(knn::nearest, m)?)?;
     m.add_function(wrap_pyfunction!(io::read_point_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(io::read_point_cloud_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(io::write_point_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(complete::set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(complete::get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(grid::densify, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::load_mesh, m)?)?;
     m.add_function(wrap_pyfunction!(mesh::shape_categories, m)?)?;

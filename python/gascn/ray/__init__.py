@@ -445,8 +445,10 @@ def write_completions(
     Every file is written atomically (a temporary file, then a rename), by the Ray task that
     holds the row, so an output that exists is complete: a killed job loses only the clouds
     in flight, and rerunning the same command skips the outputs already there (unless
-    ``overwrite``). ``out_dir`` must be a filesystem every worker node sees (NFS, a shared
-    volume) or the job's single node.
+    ``overwrite``). The skip happens at write time, after the cloud was completed: to avoid
+    the work too, read only the inputs whose output is missing (:func:`plan` pairs them, as
+    ``python -m gascn.ray complete`` does). ``out_dir`` must be a filesystem every worker
+    node sees (NFS, a shared volume) or the job's single node.
 
     Args:
         ds: rows ``{path, fine, normals[, error]}`` (:func:`complete`).
@@ -611,9 +613,11 @@ class EvalTable:
         return "\n".join(lines) + "\n"
 
 
-def _keyed(
-    batch: Batch, *, key: Callable[[str], str], role: str, column: str
-) -> Batch:
+def _keyed(batch: Batch, *, key: Callable[[str], str], role: str) -> Batch:
+    # A completion's cloud is `fine`; a cloud read from a file (ground truth, or completions
+    # read back) is `points`. Decided per batch: asking a lazy Dataset for its columns first
+    # would run its pipeline (the network) an extra time.
+    column = "fine" if "fine" in batch else "points"
     paths = [str(p) for p in batch["path"]]
     errors = [str(e) for e in batch["error"]] if "error" in batch else [""] * len(paths)
     return {
@@ -722,15 +726,14 @@ def evaluate(
     """
     if not (tau > 0 and math.isfinite(tau)):
         raise gascn.InvalidArgumentError(f"tau = {tau}: must be positive and finite")
-    pred_column = "fine" if "fine" in (ds_pred.columns() or []) else "points"
     pred = ds_pred.map_batches(
         _udf(_keyed),
-        fn_kwargs={"key": pred_key, "role": "pred", "column": pred_column},
+        fn_kwargs={"key": pred_key, "role": "pred"},
         num_cpus=io_cpus,
     )
     gt = ds_gt.map_batches(
         _udf(_keyed),
-        fn_kwargs={"key": gt_key, "role": "gt", "column": "points"},
+        fn_kwargs={"key": gt_key, "role": "gt"},
         num_cpus=io_cpus,
     )
     scores = (

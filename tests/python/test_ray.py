@@ -285,7 +285,9 @@ def test_evaluate_matches_cli_eval(cluster: str, tmp_path: Path) -> None:
     assert "| CD-L1 ×1e3 |" in table.to_markdown()
 
 
-def test_evaluate_lists_what_cannot_be_scored(cluster: str, tmp_path: Path) -> None:
+def test_evaluate_lists_what_cannot_be_scored(
+    cluster: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     rng = np.random.default_rng(1)
     gt = tmp_path / "complete" / "cat"
     gt.mkdir(parents=True)
@@ -303,6 +305,12 @@ def test_evaluate_lists_what_cannot_be_scored(cluster: str, tmp_path: Path) -> N
     assert set(reasons) == {"cat/b", "cat/c"}
     assert "ground truth" in reasons["cat/b"] and "b.pcd" in reasons["cat/b"]
     assert "no ground truth" in reasons["cat/c"]
+    # The same through the command.
+    code = main(["eval", str(tmp_path / "pred"), str(tmp_path / "complete"), "--json"])
+    assert code == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["overall"]["objects"] == 1 and len(printed["failures"]) == 2
+    assert printed["overall"]["cd_l1"] == pytest.approx(table.overall.cd_l1)
     with pytest.raises(gascn.InvalidArgumentError, match="tau"):
         gr.evaluate(gr.read_point_clouds(tmp_path / "pred"),
                     gr.read_point_clouds(tmp_path / "complete"), tau=0.0)  # fmt: skip

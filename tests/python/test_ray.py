@@ -182,6 +182,18 @@ def test_output_layout_and_plan(scans: Path, tmp_path: Path) -> None:
         gr.plan(scans / "absent", out)
 
 
+def test_plan_never_reads_back_its_own_outputs(tmp_path: Path) -> None:
+    pts = np.random.default_rng(2).random((30, 3))
+    gascn.write_point_cloud(tmp_path / "a.pcd", pts)
+    gascn.write_point_cloud(tmp_path / "notes.txt.bak", pts, format="xyz")  # not a cloud name
+    out = tmp_path / "out"
+    (out / "deep").mkdir(parents=True)
+    gascn.write_point_cloud(out / "a.ply", pts)
+    gascn.write_point_cloud(out / "deep" / "b.ply", pts)
+    jobs, _ = gr.plan(tmp_path, out)
+    assert [(Path(i).name, o) for i, o in jobs] == [("a.pcd", out / "a.ply")]
+
+
 # --- on the local cluster ------------------------------------------------------------------
 
 

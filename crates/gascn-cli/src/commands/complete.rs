@@ -14,7 +14,6 @@ use gascn_core::complete::{Completer, CompleterOptions, Completion};
 use gascn_core::io::{read_point_cloud, write_point_cloud_as, Format};
 use gascn_core::render::{palette, Framing, Image, Layer, RenderConfig};
 use gascn_core::{Point3, PointCloud};
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -339,18 +338,7 @@ fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process
     let (todo, skipped): (Vec<Job>, Vec<Job>) = jobs
         .into_iter()
         .partition(|j| a.overwrite || !j.output.is_file());
-    let bar = if a.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(todo.len() as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} clouds  {msg}  ETA {eta}",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(todo.len() as u64, "clouds", "", a.json)?;
     let start = Instant::now();
     let mut failures: Vec<(PathBuf, String)> = Vec::new();
     let mut written = 0usize;

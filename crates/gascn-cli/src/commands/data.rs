@@ -11,7 +11,6 @@ use gascn_core::io::{self, Format};
 use gascn_core::mesh::{read_mesh, sample_surface};
 use gascn_core::shapes::Category;
 use gascn_core::PointCloud;
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::{DepthToCloudArgs, MakeDatasetArgs, SampleArgs, ScanArgs};
 
@@ -99,17 +98,6 @@ fn parse_split(text: &str) -> Result<SplitFractions> {
     })
 }
 
-fn progress_bar(total: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(total);
-    if let Ok(style) = ProgressStyle::with_template(&format!(
-        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta_precise}}]"
-    )) {
-        bar.set_style(style);
-    }
-    bar.enable_steady_tick(Duration::from_millis(500));
-    bar
-}
-
 pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
     let source = match (&a.meshes, a.procedural) {
         (Some(dir), false) => Source::Meshes { dir: dir.clone() },
@@ -144,7 +132,8 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         up,
         viewpoints: viewpoints(a.elevation.as_deref(), up)?,
     };
-    let bar = progress_bar(0, "objects");
+    let bar = super::progress_bar(0, "objects", "", false)?;
+    bar.enable_steady_tick(Duration::from_millis(500));
     let summary = make::make_dataset(&config, &a.out, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);

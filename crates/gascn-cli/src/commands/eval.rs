@@ -11,7 +11,6 @@ use gascn_core::eval::{evaluate, EvalOptions, EvalTable, ObjectEval, Predictor};
 use gascn_core::io::write_point_cloud;
 use gascn_core::render::{colormap, palette, Coloring, Framing, Image, Layer, RenderConfig};
 use gascn_core::{knn, PointCloud};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::EvalArgs;
 
@@ -45,16 +44,7 @@ pub(super) fn eval(a: &EvalArgs) -> Result<()> {
     let total = eval_options
         .limit
         .map_or(dataset.len(), |l| l.min(dataset.len()));
-    let bar = if a.json || a.markdown {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} objects  ETA {eta}")
-            .context("progress template")?
-            .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(total as u64, "objects", "", a.json || a.markdown)?;
     if let Some(dir) = &a.heatmap {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }

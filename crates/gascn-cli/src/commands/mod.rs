@@ -782,3 +782,27 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
     }?;
     Ok(ExitCode::SUCCESS)
 }
+
+/// The progress bar of a long command: `[prefix]elapsed [bar] pos/len UNIT  message  ETA`, on
+/// stderr; hidden when stdout carries machine-readable output (`--json`, `--markdown`).
+pub(super) fn progress_bar(
+    len: u64,
+    unit: &str,
+    prefix: &str,
+    hidden: bool,
+) -> Result<indicatif::ProgressBar> {
+    let bar = if hidden {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(len)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{prefix}}{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {unit}  {{msg}}  ETA {{eta}}"
+        ))
+        .context("progress template")?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(prefix.to_string());
+    Ok(bar)
+}

@@ -1,13 +1,12 @@
 //! `study registration`: the paper's §6.3 partial-vs-completed registration study.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use gascn_core::complete::CompleterOptions;
 use gascn_core::registration::study::{
     run_study, StudyExample, StudyMeans, StudyOptions, StudyResult,
 };
 use gascn_core::registration::IcpOptions;
 use gascn_core::render::{palette, Framing, Image, Layer, RenderConfig};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::StudyRegistrationArgs;
 
@@ -38,16 +37,7 @@ pub(super) fn registration(a: &StudyRegistrationArgs) -> Result<()> {
     let total = options
         .limit
         .map_or(dataset.len(), |l| l.min(dataset.len()));
-    let bar = if a.json || a.markdown {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(total as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} objects  ETA {eta}")
-            .context("progress template")?
-            .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(total as u64, "objects", "", a.json || a.markdown)?;
     // The figure shows the object whose completion helps the most (ties: the first).
     let mut best: Option<(f64, Image)> = None;
     let result = run_study(&dataset, &completer, &options, |ex| {

@@ -9,7 +9,6 @@ use anyhow::{bail, Context, Result};
 use gascn_core::chamfer::{CD_L1_DISPLAY_SCALE, CD_L2_DISPLAY_SCALE};
 use gascn_core::model::{Gascn, ModelConfig};
 use gascn_core::train::{read_log, ModelSpec, Progress, Summary, TrainConfig, Trainer};
-use indicatif::{ProgressBar, ProgressStyle};
 use tch::{nn::VarStore, Device};
 
 use super::{AblationArgs, TrainArgs};
@@ -115,18 +114,7 @@ fn install_ctrlc() -> Result<()> {
 /// `label`.
 fn run_with_progress(trainer: &mut Trainer, json: bool, label: Option<&str>) -> Result<Summary> {
     let prefix = label.map(|l| format!("{l}: ")).unwrap_or_default();
-    let bar = if json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{prefix}{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} steps  {{msg}}  ETA {{eta}}"
-        ))
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(0, "steps", &prefix, json)?;
     let summary = trainer.run(
         &mut |p| match p {
             Progress::Started {

@@ -1,7 +1,11 @@
 //! End-to-end tests of the `gascn-cli` binary: outputs, exit codes, error messages.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+use std::ffi::OsStr;
+
+mod common;
+use common::cli;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -9,13 +13,6 @@ fn repo() -> PathBuf {
 
 fn example(name: &str) -> PathBuf {
     repo().join("examples/data").join(name)
-}
-
-fn cli(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
 }
 
 fn s(p: &Path) -> &std::ffi::OsStr {
@@ -33,12 +30,12 @@ fn metrics_json_equals_the_library() {
         example("006_mustard_bottle.ply"),
     );
     let out = cli(&[
-        "metrics".as_ref(),
+        OsStr::new("metrics"),
         s(&pred),
         s(&gt),
-        "--json".as_ref(),
-        "--tau".as_ref(),
-        "0.005".as_ref(),
+        OsStr::new("--json"),
+        OsStr::new("--tau"),
+        OsStr::new("0.005"),
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("valid JSON");
@@ -61,7 +58,7 @@ fn metrics_human_output_is_scaled() {
         example("006_mustard_bottle_partial.pcd"),
         example("006_mustard_bottle.ply"),
     );
-    let out = cli(&["metrics".as_ref(), s(&pred), s(&gt)]);
+    let out = cli(&[OsStr::new("metrics"), s(&pred), s(&gt)]);
     assert!(out.status.success());
     let stdout = text(&out.stdout);
     let p = gascn_core::io::read_point_cloud(&pred).unwrap();
@@ -92,7 +89,7 @@ fn convert_round_trips_and_info_reports() {
         ("e.pcd", Some("pcd-compressed")),
     ] {
         let dst = dir.path().join(name);
-        let mut args: Vec<&std::ffi::OsStr> = vec!["convert".as_ref(), s(&last), s(&dst)];
+        let mut args: Vec<&std::ffi::OsStr> = vec![OsStr::new("convert"), s(&last), s(&dst)];
         if let Some(f) = to {
             args.extend([std::ffi::OsStr::new("--to"), std::ffi::OsStr::new(f)]);
         }
@@ -111,7 +108,7 @@ fn convert_round_trips_and_info_reports() {
         }
         last = dst;
     }
-    let out = cli(&["info".as_ref(), s(&last), "--json".as_ref()]);
+    let out = cli(&[OsStr::new("info"), s(&last), OsStr::new("--json")]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["points"].as_u64().unwrap(), original.len() as u64);
@@ -123,7 +120,7 @@ fn convert_round_trips_and_info_reports() {
 fn failures_name_the_file_and_exit_1() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope.ply");
-    let out = cli(&["info".as_ref(), s(&missing)]);
+    let out = cli(&[OsStr::new("info"), s(&missing)]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
         text(&out.stderr).contains("nope.ply"),
@@ -134,7 +131,7 @@ fn failures_name_the_file_and_exit_1() {
     let broken = dir.path().join("broken.ply");
     std::fs::write(&broken, b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00").unwrap();
     let out = cli(&[
-        "metrics".as_ref(),
+        OsStr::new("metrics"),
         s(&broken),
         s(&example("006_mustard_bottle.ply")),
     ]);
@@ -146,17 +143,17 @@ fn failures_name_the_file_and_exit_1() {
     );
 
     let out = cli(&[
-        "metrics".as_ref(),
+        OsStr::new("metrics"),
         s(&example("006_mustard_bottle.ply")),
         s(&example("006_mustard_bottle.ply")),
-        "--tau=-1".as_ref(),
+        OsStr::new("--tau=-1"),
     ]);
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("tau"));
 
     // A failed conversion leaves nothing behind.
     let dst = dir.path().join("out.pcd");
-    let out = cli(&["convert".as_ref(), s(&broken), s(&dst)]);
+    let out = cli(&[OsStr::new("convert"), s(&broken), s(&dst)]);
     assert_eq!(out.status.code(), Some(1));
     assert!(std::fs::read_dir(dir.path())
         .unwrap()
@@ -165,14 +162,14 @@ fn failures_name_the_file_and_exit_1() {
 
 #[test]
 fn usage_errors_exit_2_and_help_exits_0() {
-    assert_eq!(cli(&["metrics".as_ref()]).status.code(), Some(2));
-    assert_eq!(cli(&["frobnicate".as_ref()]).status.code(), Some(2));
-    let help = cli(&["metrics".as_ref(), "--help".as_ref()]);
+    assert_eq!(cli(&[OsStr::new("metrics")]).status.code(), Some(2));
+    assert_eq!(cli(&[OsStr::new("frobnicate")]).status.code(), Some(2));
+    let help = cli(&[OsStr::new("metrics"), OsStr::new("--help")]);
     assert_eq!(help.status.code(), Some(0));
     let h = text(&help.stdout);
     assert!(
         h.contains("CD-L1") && h.contains("--tau") && h.contains("Exit status"),
         "{h}"
     );
-    assert_eq!(cli(&["--version".as_ref()]).status.code(), Some(0));
+    assert_eq!(cli(&[OsStr::new("--version")]).status.code(), Some(0));
 }

@@ -9,12 +9,8 @@ use std::time::{Duration, Instant};
 use gascn_core::io::{read_point_cloud, write_point_cloud};
 use gascn_core::{Point3, PointCloud};
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod common;
+use common::cli;
 
 fn json(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {

@@ -3,26 +3,12 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
-}
+mod common;
+use common::{cli, ok_text};
 
 fn dataset(dir: &Path) {
-    ok(&cli(&[
+    ok_text(&cli(&[
         "make-dataset",
         "--procedural",
         "--out",
@@ -47,7 +33,7 @@ fn tables_baseline_and_heatmaps() {
     let data = tmp.path().join("data");
     dataset(&data);
     let d = data.to_str().unwrap();
-    let v: serde_json::Value = serde_json::from_str(&ok(&cli(&[
+    let v: serde_json::Value = serde_json::from_str(&ok_text(&cli(&[
         "eval", "--data", d, "--json", "--device", "cpu",
     ])))
     .unwrap();
@@ -67,7 +53,7 @@ fn tables_baseline_and_heatmaps() {
         assert!(l2 > 0.0 && (0.0..=1.0).contains(&f), "{m}");
     }
     // The baseline is computed by the same harness and its numbers differ from the model's.
-    let b: serde_json::Value = serde_json::from_str(&ok(&cli(&[
+    let b: serde_json::Value = serde_json::from_str(&ok_text(&cli(&[
         "eval",
         "--data",
         d,
@@ -79,7 +65,7 @@ fn tables_baseline_and_heatmaps() {
     assert_ne!(b["table"]["overall"]["cd_l1"], t["overall"]["cd_l1"]);
     assert!(b["model"].as_str().unwrap().contains("baseline"));
     // The normalized frame scales the numbers up (half-diagonal 1 instead of ~0.1 m).
-    let p: serde_json::Value = serde_json::from_str(&ok(&cli(&[
+    let p: serde_json::Value = serde_json::from_str(&ok_text(&cli(&[
         "eval", "--data", d, "--frame", "partial", "--json",
     ])))
     .unwrap();
@@ -89,7 +75,7 @@ fn tables_baseline_and_heatmaps() {
     );
     // Markdown in Table 1 layout, and heatmaps.
     let hm = tmp.path().join("hm");
-    let md = ok(&cli(&[
+    let md = ok_text(&cli(&[
         "eval",
         "--data",
         d,

@@ -1,26 +1,11 @@
 //! End-to-end tests of `gascn-cli model-info`.
 
-use std::process::{Command, Output};
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON output")
-}
+mod common;
+use common::{cli, ok_json};
 
 #[test]
 fn presets_report_their_parameter_counts() {
-    let paper = json(&cli(&["model-info", "--json"]));
+    let paper = ok_json(&cli(&["model-info", "--json"]));
     assert_eq!(paper["parameters"]["total"], 9_585_159);
     assert_eq!(paper["fine_points"], 16_384);
     assert_eq!(paper["config"]["encoder"], "gat");
@@ -28,11 +13,11 @@ fn presets_report_their_parameter_counts() {
     let sum = modules["encoder"].as_i64().unwrap() + modules["decoder"].as_i64().unwrap();
     assert_eq!(sum, 9_585_159);
 
-    let pcn = json(&cli(&["model-info", "--preset", "pcn", "--json"]));
+    let pcn = ok_json(&cli(&["model-info", "--preset", "pcn", "--json"]));
     assert_eq!(pcn["parameters"]["total"], 6_861_059);
     assert!(pcn["parameters"]["parts"]["decoder.folding"].is_number());
 
-    let ablation = json(&cli(&[
+    let ablation = ok_json(&cli(&[
         "model-info",
         "--preset",
         "tiny",

@@ -2,18 +2,11 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn cli(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use std::ffi::OsStr;
 
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+mod common;
+use common::{cli, text};
 
 /// Writes a run folder with `epochs` × 20 steps of a decaying loss and one val evaluation per
 /// epoch, plus the records a reader must skip (unknown kind, unknown key).
@@ -83,13 +76,13 @@ fn two_runs_give_both_charts() {
     write_run(&a, 1.0, 6, Some("GASCN"));
     write_run(&b, 1.5, 4, None);
     let o = cli(&[
-        "plot".as_ref(),
+        OsStr::new("plot"),
         a.as_os_str(),
         b.as_os_str(),
-        "-o".as_ref(),
+        OsStr::new("-o"),
         out.as_os_str(),
-        "--smooth".as_ref(),
-        "5".as_ref(),
+        OsStr::new("--smooth"),
+        OsStr::new("5"),
     ]);
     assert!(o.status.success(), "stderr: {}", text(&o.stderr));
     let stdout = text(&o.stdout);
@@ -118,7 +111,7 @@ fn one_run_writes_into_its_folder_and_a_truncated_tail_warns() {
     let mut bytes = std::fs::read(&log).expect("read");
     bytes.extend_from_slice(br#"{"kind":"step","epoch":2,"st"#);
     std::fs::write(&log, bytes).expect("write");
-    let o = cli(&["plot".as_ref(), run.as_os_str()]);
+    let o = cli(&[OsStr::new("plot"), run.as_os_str()]);
     assert!(o.status.success(), "stderr: {}", text(&o.stderr));
     assert!(text(&o.stderr).contains("warning"), "{}", text(&o.stderr));
     assert_eq!(png_size(&run.join("train_loss.png")), (1000, 600));
@@ -136,9 +129,9 @@ fn a_bad_log_exits_1_naming_the_file_and_line() {
     std::fs::write(&log, content).expect("write");
     let out = dir.path().join("out");
     let o = cli(&[
-        "plot".as_ref(),
+        OsStr::new("plot"),
         run.as_os_str(),
-        "-o".as_ref(),
+        OsStr::new("-o"),
         out.as_os_str(),
     ]);
     assert_eq!(o.status.code(), Some(1));
@@ -153,7 +146,7 @@ fn missing_logs_and_empty_logs_exit_1() {
     let dir = tempfile::tempdir().expect("temp dir");
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).expect("mkdir");
-    let o = cli(&["plot".as_ref(), empty.as_os_str()]);
+    let o = cli(&[OsStr::new("plot"), empty.as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     let err = text(&o.stderr);
     assert!(
@@ -166,7 +159,7 @@ fn missing_logs_and_empty_logs_exit_1() {
         "{\"kind\":\"eval\",\"epoch\":0,\"step\":0,\"split\":\"val\",\"cd_l1\":0.01,\"cd_l2\":0.0001,\"f_score\":0.5}\n",
     )
     .expect("write");
-    let o = cli(&["plot".as_ref(), empty.as_os_str()]);
+    let o = cli(&[OsStr::new("plot"), empty.as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         text(&o.stderr).contains("no step records"),
@@ -174,7 +167,7 @@ fn missing_logs_and_empty_logs_exit_1() {
         text(&o.stderr)
     );
 
-    let o = cli(&["plot".as_ref(), dir.path().join("nowhere").as_os_str()]);
+    let o = cli(&[OsStr::new("plot"), dir.path().join("nowhere").as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         text(&o.stderr).contains("not a folder"),
@@ -182,6 +175,6 @@ fn missing_logs_and_empty_logs_exit_1() {
         text(&o.stderr)
     );
 
-    let o = cli(&["plot".as_ref()]);
+    let o = cli(&[OsStr::new("plot")]);
     assert_eq!(o.status.code(), Some(2), "RUN_DIR is required");
 }

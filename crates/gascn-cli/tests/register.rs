@@ -3,27 +3,13 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use gascn_core::io::{read_point_cloud, write_point_cloud};
 use gascn_core::registration::{transform_error, transform_points};
 use gascn_core::PointCloud;
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
+mod common;
+use common::{cli, ok_json};
 
 fn example(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -64,7 +50,7 @@ fn recovers_a_known_motion_and_writes_the_aligned_cloud() {
     .unwrap();
     let out = tmp.path().join("aligned.ply");
     for method in ["point-to-point", "point-to-plane"] {
-        let v = ok(&cli(&[
+        let v = ok_json(&cli(&[
             "register",
             src_path.to_str().unwrap(),
             &example("065-c_cups.ply"),
@@ -87,7 +73,7 @@ fn recovers_a_known_motion_and_writes_the_aligned_cloud() {
 
 #[test]
 fn completes_two_partial_scans_before_registering() {
-    let v = ok(&cli(&[
+    let v = ok_json(&cli(&[
         "register",
         &example("065-c_cups_partial.pcd"),
         &example("065-c_cups_partial.pcd"),
@@ -171,7 +157,7 @@ fn the_registration_study_tabulates_both_arms() {
         String::from_utf8_lossy(&out.stderr)
     );
     let fig = tmp.path().join("study.png");
-    let v = ok(&cli(&[
+    let v = ok_json(&cli(&[
         "study",
         "registration",
         "--data",

@@ -3,24 +3,11 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn cli(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON output")
-}
+mod common;
+use common::{cli, ok_json};
 
 fn dataset(dir: &Path) {
     let out = cli(&[
@@ -90,7 +77,7 @@ fn trains_and_resumes() {
     let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
     let mut args = vec!["train", "--data", d, "--out", r, "--epochs", "2", "--json"];
     args.extend_from_slice(TINY);
-    let s = ok(&cli(&args));
+    let s = ok_json(&cli(&args));
     assert_eq!(s["epochs"], 2);
     assert_eq!(s["stopped"], false);
     for f in [
@@ -109,7 +96,7 @@ fn trains_and_resumes() {
     assert_eq!(again.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
     // Resume to three epochs.
-    let s = ok(&cli(&["train", "--resume", r, "--epochs", "3", "--json"]));
+    let s = ok_json(&cli(&["train", "--resume", r, "--epochs", "3", "--json"]));
     assert_eq!(s["epochs"], 3);
     assert_eq!(s["steps"], 6);
     let lines = log(&run);
@@ -165,7 +152,7 @@ fn a_killed_run_resumes_to_completion() {
     child.kill().unwrap();
     child.wait().unwrap();
     // Finish a short run from wherever it was killed.
-    let s = ok(&cli(&["train", "--resume", r, "--epochs", "4", "--json"]));
+    let s = ok_json(&cli(&["train", "--resume", r, "--epochs", "4", "--json"]));
     let epochs = s["epochs"].as_u64().unwrap();
     assert!(epochs >= 4, "{s}");
     let lines = log(&run);
@@ -225,7 +212,7 @@ fn ctrl_c_stops_after_saving_and_the_run_resumes() {
         .unwrap();
     assert!(sent.success());
     let out = child.wait_with_output().unwrap();
-    let s = ok(&out);
+    let s = ok_json(&out);
     assert_eq!(s["stopped"], true, "{s}");
     let steps = s["steps"].as_u64().unwrap();
     assert!(steps >= 3 && s["epochs"].as_u64().unwrap() < 500, "{s}");
@@ -239,7 +226,7 @@ fn ctrl_c_stops_after_saving_and_the_run_resumes() {
         serde_json::from_str(&meta[gascn_core::train::trainer::STATE_KEY]).unwrap();
     assert_eq!(state["step"].as_u64().unwrap(), steps, "{state}");
     let target = (s["epochs"].as_u64().unwrap() + 1).to_string();
-    let resumed = ok(&cli(&[
+    let resumed = ok_json(&cli(&[
         "train", "--resume", r, "--epochs", &target, "--json",
     ]));
     assert_eq!(resumed["stopped"], false);
@@ -267,7 +254,7 @@ fn bf16_training_runs_and_is_recorded() {
         "bf16",
     ];
     args.extend_from_slice(TINY);
-    let s = ok(&cli(&args));
+    let s = ok_json(&cli(&args));
     assert!(s["loss"].as_f64().unwrap().is_finite(), "{s}");
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();

@@ -3,14 +3,14 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
 use std::time::{Duration, Instant};
 
 use gascn_core::io::{read_point_cloud, write_point_cloud};
 use gascn_core::{Point3, PointCloud};
 
 mod common;
-use common::cli;
+use common::{cli, ok_json, ok_text, spawn};
 
 fn json(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {
@@ -104,8 +104,7 @@ fn one_scan_with_normals_coarse_and_picture() {
         "cpu",
         "--json",
     ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v = json(&r);
+    let v = ok_json(&r);
     let partial = read_point_cloud(&input).unwrap();
     assert_eq!(v["input_points"].as_u64().unwrap() as usize, partial.len());
     let done = read_point_cloud(&out).unwrap();
@@ -140,7 +139,7 @@ fn one_scan_with_normals_coarse_and_picture() {
         "--points",
         "1000",
     ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    ok_text(&r);
     assert_eq!(read_point_cloud(&few).unwrap().len(), 1000);
     let r = cli(&[
         "complete",
@@ -302,8 +301,8 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
     }
     let out = tmp.path().join("out");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args([
+    let mut child = spawn(
+        &[
             "complete",
             i,
             "--out-dir",
@@ -314,11 +313,9 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
             "cpu",
             "--threads",
             "1",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+        ],
+        false,
+    );
     let start = Instant::now();
     while !out.is_dir()
         || outputs(&out)

@@ -3,11 +3,11 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{cli, ok_json};
+use common::{cli, ok_json, spawn};
 
 fn dataset(dir: &Path) {
     let out = cli(&[
@@ -138,12 +138,7 @@ fn a_killed_run_resumes_to_completion() {
         "train", "--data", d, "--out", r, "--epochs", "200", "--json",
     ];
     args.extend_from_slice(TINY);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(&args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn(&args, false);
     let start = Instant::now();
     while !run.join("last.safetensors").is_file() {
         assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
@@ -183,12 +178,7 @@ fn ctrl_c_stops_after_saving_and_the_run_resumes() {
         "train", "--data", d, "--out", r, "--epochs", "500", "--json",
     ];
     args.extend_from_slice(TINY);
-    let child = Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
-        .args(&args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn(&args, true);
     // Interrupt mid-epoch, once a few steps are logged.
     let start = Instant::now();
     let logged_steps = || {

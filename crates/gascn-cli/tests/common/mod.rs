@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use std::ffi::OsStr;
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 /// Runs `gascn-cli` with `args` and waits for it.
 pub fn cli<S: AsRef<OsStr>>(args: &[S]) -> Output {
@@ -28,4 +28,16 @@ pub fn ok_text(out: &Output) -> String {
 /// Asserts that the command succeeded and parses its stdout as JSON.
 pub fn ok_json(out: &Output) -> serde_json::Value {
     serde_json::from_str(&ok_text(out)).expect("JSON output")
+}
+
+/// Starts `gascn-cli` with `args` without waiting (to kill or interrupt it); stdout and
+/// stderr are piped when `piped`, else discarded.
+pub fn spawn<S: AsRef<OsStr>>(args: &[S], piped: bool) -> Child {
+    let io = || if piped { Stdio::piped() } else { Stdio::null() };
+    Command::new(env!("CARGO_BIN_EXE_gascn-cli"))
+        .args(args)
+        .stdout(io())
+        .stderr(io())
+        .spawn()
+        .expect("the binary starts")
 }

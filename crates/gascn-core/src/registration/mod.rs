@@ -371,12 +371,7 @@ pub fn icp(
             .iter()
             .map(|&i| dst64[near.indices[i] as usize])
             .collect();
-        let rmse = (pairs
-            .iter()
-            .map(|&i| near.distances[i].powi(2))
-            .sum::<f64>()
-            / pairs.len() as f64)
-            .sqrt();
+        let rmse = inlier_rmse(&near.distances, &pairs);
         last = (rmse, pairs.len() as f64 / src.len() as f64);
         if rmse == 0.0
             || (prev_rmse.is_finite() && (prev_rmse - rmse).abs() <= options.tolerance * prev_rmse)
@@ -403,13 +398,10 @@ pub fn icp(
         let near = index.nearest(&moved32)?;
         let pairs = select_inliers(&near.distances, options);
         if !pairs.is_empty() {
-            let rmse = (pairs
-                .iter()
-                .map(|&i| near.distances[i].powi(2))
-                .sum::<f64>()
-                / pairs.len() as f64)
-                .sqrt();
-            last = (rmse, pairs.len() as f64 / src.len() as f64);
+            last = (
+                inlier_rmse(&near.distances, &pairs),
+                pairs.len() as f64 / src.len() as f64,
+            );
         }
     }
     let transform = from_matrix(&current);
@@ -465,6 +457,11 @@ fn check_options(o: &IcpOptions) -> Result<()> {
         return Err(Error::invalid("normal_neighbours", "must be at least 3"));
     }
     Ok(())
+}
+
+/// Root-mean-square of the correspondence distances of `pairs` (non-empty), in the clouds' units.
+fn inlier_rmse(distances: &[f64], pairs: &[usize]) -> f64 {
+    (pairs.iter().map(|&i| distances[i].powi(2)).sum::<f64>() / pairs.len() as f64).sqrt()
 }
 
 /// Indices of the pairs kept: within `max_distance`, then the closest `trim` fraction.

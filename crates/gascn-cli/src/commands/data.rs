@@ -131,6 +131,7 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         min_view_points: a.min_view_points,
         up,
         viewpoints: viewpoints(a.elevation.as_deref(), up)?,
+        protocol: a.protocol.parse()?,
     };
     let bar = super::progress_bar(0, "objects", "", false)?;
     bar.enable_steady_tick(Duration::from_millis(500));

@@ -365,8 +365,8 @@ struct AblationArgs {
     /// Folder for the variants' run folders and the comparison plots.
     #[arg(long, value_name = "OUT_DIR")]
     out: PathBuf,
-    /// Sizes of every variant: paper, bottle, small, tiny.
-    #[arg(long, default_value = "small", value_parser = ["paper", "bottle", "small", "tiny"])]
+    /// Sizes of every variant: paper, bottle, cpu, small, tiny.
+    #[arg(long, default_value = "small", value_parser = ["paper", "bottle", "cpu", "small", "tiny"])]
     preset: String,
     /// Variants to train, comma-separated (default: all four).
     #[arg(long, value_delimiter = ',', value_parser = ["gascn", "a-folding-decoder", "b-pointnet-encoder", "pcn"])]
@@ -432,10 +432,23 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "init"])]
     resume: Option<PathBuf>,
-    /// Network preset: paper, bottle, small, tiny, pcn.
-    #[arg(long, value_parser = ["paper", "bottle", "small", "tiny", "pcn"])]
+    /// Start from these weights (a .safetensors from `gascn-cli train`, same network; the
+    /// optimiser starts fresh): continue a model on new data or with a new recipe.
+    #[arg(long, value_name = "CHECKPOINT")]
+    init: Option<PathBuf>,
+    /// Weight α of the fine-output loss term, by step: a number (constant), pcn (PCN's
+    /// 0.01/0.1/0.5/1 at steps 0/10k/20k/50k), pcn:TOTAL (those milestones scaled to a run of
+    /// TOTAL steps), ramp:FROM:TO:STEPS, or steps:A@STEP,B@STEP,… [default: pcn].
+    #[arg(long, value_name = "SPEC")]
+    alpha: Option<String>,
+    /// Learning-rate decay GAMMA:EVERY — ×GAMMA every EVERY epochs [default: 0.7:40].
+    #[arg(long, value_name = "GAMMA:EVERY")]
+    lr_decay: Option<String>,
+    /// Network preset: paper, bottle, cpu (16,384 points, sized for CPU training), small,
+    /// tiny, pcn [default: small].
+    #[arg(long, value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]
     preset: Option<String>,
     /// Encoder, overriding the preset's: gat (the paper's) or pointnet (PCN's; Model B).
     #[arg(long, value_parser = ["gat", "pointnet"])]
@@ -453,7 +466,7 @@ struct TrainArgs {
     /// Samples per step [default: 32].
     #[arg(long)]
     batch: Option<usize>,
-    /// Initial learning rate (decays ×0.7 every 40 epochs) [default: 1e-4].
+    /// Initial learning rate (decays per --lr-decay) [default: 1e-4].
     #[arg(long)]
     lr: Option<f64>,
     /// Device: auto, cpu, cuda, cuda:N [default: auto].
@@ -486,7 +499,7 @@ struct TrainArgs {
 struct ModelInfoArgs {
     /// Preset: paper (9.5M, 16,384 points), bottle (3×3 grid, 9,216 points), small, tiny,
     /// pcn (PointNet encoder + folding decoder at PCN's sizes).
-    #[arg(long, default_value = "paper", value_parser = ["paper", "bottle", "small", "tiny", "pcn"])]
+    #[arg(long, default_value = "paper", value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]
     preset: String,
     /// Encoder, overriding the preset's: gat (the paper's) or pointnet (PCN's).
     #[arg(long, value_parser = ["gat", "pointnet"], conflicts_with = "checkpoint")]
@@ -552,6 +565,12 @@ struct MakeDatasetArgs {
     /// with a random roll (PCN).
     #[arg(long, value_name = "MIN,MAX", allow_hyphen_values = true)]
     elevation: Option<String>,
+    /// Camera protocol: fixed (every view with --resolution, --focal, --noise and
+    /// --elevation, PCN's) or mixed (each view draws its own distance, focal length, image
+    /// size, elevation band, sensor preset, table-plane cut and density; those four flags are
+    /// then ignored).
+    #[arg(long, default_value = "fixed", value_parser = ["fixed", "mixed"])]
+    protocol: String,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,

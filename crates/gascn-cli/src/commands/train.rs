@@ -53,6 +53,18 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
         val_limit: a.val_limit.or(d.val_limit),
         augment: !a.no_augment,
         threads: a.threads,
+        loss: gascn_core::train::LossConfig {
+            alpha: match &a.alpha {
+                Some(spec) => spec.parse()?,
+                None => d.loss.alpha.clone(),
+            },
+            ..d.loss.clone()
+        },
+        lr_decay: match &a.lr_decay {
+            Some(spec) => spec.parse()?,
+            None => d.lr_decay,
+        },
+        init: a.init.clone(),
         ..d
     })
 }

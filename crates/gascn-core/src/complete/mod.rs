@@ -442,5 +442,8 @@ fn to_points(t: &Tensor) -> Result<Vec<Point3>> {
         .collect())
 }
 
+pub mod merge;
+pub use merge::{merge_observed, Merged};
+
 #[cfg(test)]
 mod tests;

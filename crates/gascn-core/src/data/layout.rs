@@ -130,6 +130,10 @@ pub struct ViewRecord {
     pub camera_to_object: [[f64; 4]; 4],
     /// Points in the view.
     pub points: usize,
+    /// The camera and sensor this view drew, for datasets made with per-view protocols
+    /// (`make-dataset --protocol mixed`); absent for a fixed protocol.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<serde_json::Value>,
 }
 
 /// `views.json`: the poses of an object's partial views, for studies that need them (e.g.

@@ -65,6 +65,38 @@ impl Default for SplitFractions {
     }
 }
 
+/// How each partial view's camera is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Protocol {
+    /// Every view with [`MakeConfig`]'s intrinsics, sensor and viewpoints, the camera at the
+    /// distance where the object fits the image (PCN's protocol).
+    #[default]
+    Fixed,
+    /// Every view draws its own camera and sensor, so a model trained on it has seen the
+    /// spread of real set-ups rather than one virtual camera: distance 0.6–4 × the object's
+    /// diagonal (log-uniform) with the focal length fitted so the object fills 60–100 % of
+    /// the frame; 160 × 120, 320 × 240 or 640 × 480 images; half the views anywhere on the
+    /// sphere, half in an upright elevation band (a robot or tripod looking down); sensor
+    /// off, light or realistic; 30 % of views with the bottom cut by a table plane (up to 8 %
+    /// of the height); 30 % thinned to 5–50 % of their returns (sparse sensors). What each
+    /// view drew is recorded in `views.json` ([`ViewProtocol`]).
+    Mixed,
+}
+
+impl std::str::FromStr for Protocol {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "fixed" | "pcn" => Ok(Protocol::Fixed),
+            "mixed" => Ok(Protocol::Mixed),
+            _ => Err(Error::invalid(
+                "protocol",
+                format!("{s:?}: expected fixed (PCN's camera) or mixed"),
+            )),
+        }
+    }
+}
+
 /// Everything [`make_dataset`] needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MakeConfig {
@@ -87,8 +119,10 @@ pub struct MakeConfig {
     pub min_view_points: usize,
     /// The meshes' up axis (procedural shapes are z-up).
     pub up: UpAxis,
-    /// Where the cameras stand (PCN: anywhere on the sphere).
+    /// Where the cameras stand (PCN: anywhere on the sphere); [`Protocol::Fixed`] only.
     pub viewpoints: Viewpoints,
+    /// Fixed (PCN's) or per-view randomised cameras and sensors.
+    pub protocol: Protocol,
 }
 
 impl Default for MakeConfig {
@@ -107,6 +141,7 @@ impl Default for MakeConfig {
             min_view_points: 64,
             up: UpAxis::Z,
             viewpoints: Viewpoints::Sphere,
+            protocol: Protocol::Fixed,
         }
     }
 }
@@ -337,7 +372,25 @@ fn scan_object(
     config: &MakeConfig,
     seed: u64,
     redrawn: &AtomicUsize,
-) -> Result<Vec<View>> {
+) -> Result<Vec<(View, Option<ViewProtocol>)>> {
+    if config.protocol == Protocol::Mixed {
+        return (0..config.views)
+            .map(|i| {
+                let mut attempt = 0;
+                loop {
+                    let (view, drawn) = mixed_view(mesh, config, mix(seed, i as u64, attempt))?;
+                    if view.cloud.len() >= config.min_view_points {
+                        return Ok((view, Some(drawn)));
+                    }
+                    if attempt as usize == MAX_REDRAWS {
+                        return Err(too_sparse(i, view.cloud.len(), config));
+                    }
+                    attempt += 1;
+                    redrawn.fetch_add(1, Ordering::Relaxed);
+                }
+            })
+            .collect();
+    }
     let scan_config = ScanConfig {
         views: config.views,
         intrinsics: config.intrinsics,
@@ -351,14 +404,7 @@ fn scan_object(
         let mut attempt = 0;
         while view.cloud.len() < config.min_view_points {
             if attempt == MAX_REDRAWS {
-                return Err(Error::invalid(
-                    "views",
-                    format!(
-                        "view {i} still has {} points (< {}) after {MAX_REDRAWS} redraws",
-                        view.cloud.len(),
-                        config.min_view_points
-                    ),
-                ));
+                return Err(too_sparse(i, view.cloud.len(), config));
             }
             attempt += 1;
             redrawn.fetch_add(1, Ordering::Relaxed);
@@ -372,7 +418,136 @@ fn scan_object(
             }
         }
     }
-    Ok(views)
+    Ok(views.into_iter().map(|v| (v, None)).collect())
+}
+
+fn too_sparse(view: usize, points: usize, config: &MakeConfig) -> Error {
+    Error::invalid(
+        "views",
+        format!(
+            "view {view} still has {points} points (< {}) after {MAX_REDRAWS} redraws",
+            config.min_view_points
+        ),
+    )
+}
+
+/// What one [`Protocol::Mixed`] view drew, recorded in `views.json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ViewProtocol {
+    /// Pinhole intrinsics `[fx, fy, cx, cy]`, pixels.
+    pub intrinsics: [f64; 4],
+    /// Image `[width, height]`, pixels.
+    pub resolution: [u32; 2],
+    /// Camera distance from the bounding-box centre ÷ the bounding-box diagonal.
+    pub distance_over_diagonal: f64,
+    /// Sensor preset name (`off`, `light`, `realistic`).
+    pub noise: String,
+    /// Upright camera in an elevation band `[min, max]` degrees, or `None` = anywhere on the
+    /// sphere with a random roll.
+    pub elevation_deg: Option<[f64; 2]>,
+    /// Returns below this fraction of the object's height were cut (a table plane), 0 = none.
+    pub table_cut: f64,
+    /// Fraction of the returns kept (1 = all).
+    pub keep: f64,
+}
+
+/// One view of [`Protocol::Mixed`]: draws the camera and sensor from `seed`, scans, then
+/// applies the table cut and the thinning. Deterministic for a seed.
+fn mixed_view(mesh: &TriMesh, config: &MakeConfig, seed: u64) -> Result<(View, ViewProtocol)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let Some((lo, hi)) = mesh.bounds() else {
+        return Err(Error::invalid("mesh", "the mesh has no vertices"));
+    };
+    let centre = [0, 1, 2].map(|d| 0.5 * (f64::from(lo[d]) + f64::from(hi[d])));
+    let diagonal = (0..3)
+        .map(|d| (f64::from(hi[d]) - f64::from(lo[d])).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    // The sphere the camera must see, about the box centre (what scan_in_place orbits).
+    let radius = mesh
+        .vertices
+        .iter()
+        .map(|v| {
+            (0..3)
+                .map(|d| (f64::from(v[d]) - centre[d]).powi(2))
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max)
+        .sqrt()
+        .max(1e-9);
+    let (width, height) = match rng.random_range(0..20) {
+        0..=7 => (160, 120),
+        8..=14 => (320, 240),
+        _ => (640, 480),
+    };
+    let ratio = (0.6f64.ln() + rng.random::<f64>() * (4.0f64.ln() - 0.6f64.ln())).exp();
+    let distance = (ratio * diagonal).max(1.05 * radius);
+    // Fill: the bounding sphere spans 60–100 % of the narrower half field of view. The
+    // half-angle it subtends is asin(r / d); the focal length follows from tan of the FOV.
+    let fill = rng.random_range(0.6..1.0);
+    let half_fov = ((radius / distance).min(1.0).asin() / fill).min(1.4);
+    let f = (f64::from(height) / 2.0) / half_fov.tan();
+    let intrinsics = Intrinsics::centered(width, height, f)?;
+    let noise = match rng.random_range(0..4) {
+        0 => NoisePreset::Off,
+        1 => NoisePreset::Light,
+        _ => NoisePreset::Realistic,
+    };
+    let mut up = [0.0; 3];
+    up[config.up.index()] = 1.0;
+    let (viewpoints, elevation_deg) = if rng.random::<bool>() {
+        (Viewpoints::Sphere, None)
+    } else {
+        let min_deg: f64 = rng.random_range(-10.0..40.0);
+        let max_deg = (min_deg + rng.random_range(15.0..50.0)).min(89.0);
+        (
+            Viewpoints::Elevation {
+                up,
+                min_deg,
+                max_deg,
+            },
+            Some([min_deg, max_deg]),
+        )
+    };
+    let scan_config = ScanConfig {
+        views: 1,
+        intrinsics,
+        distance: Some(distance),
+        sensor: SensorModel::preset(noise),
+        viewpoints,
+        seed: rng.random(),
+    };
+    let mut view = camera::scan_in_place(mesh, &scan_config)?
+        .pop()
+        .ok_or_else(|| Error::invalid("views", "the scan returned no view"))?;
+    let axis = config.up.index();
+    let table_cut = if rng.random_range(0..10) < 3 {
+        rng.random_range(0.0..0.08)
+    } else {
+        0.0
+    };
+    if table_cut > 0.0 {
+        let floor = f64::from(lo[axis]) + table_cut * f64::from(hi[axis] - lo[axis]);
+        view.cloud.points.retain(|p| f64::from(p[axis]) >= floor);
+    }
+    let keep = if rng.random_range(0..10) < 3 {
+        rng.random_range(0.05..0.5)
+    } else {
+        1.0
+    };
+    if keep < 1.0 {
+        view.cloud.points.retain(|_| rng.random::<f64>() < keep);
+    }
+    let drawn = ViewProtocol {
+        intrinsics: [intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy],
+        resolution: [width, height],
+        distance_over_diagonal: distance / diagonal.max(1e-12),
+        noise: noise.name().to_owned(),
+        elevation_deg,
+        table_cut,
+        keep,
+    };
+    Ok((view, drawn))
 }
 
 /// One object end to end, in the mesh's own frame; returns the partial sizes.
@@ -390,20 +565,23 @@ fn make_object(
     let records = views
         .iter()
         .enumerate()
-        .map(|(i, v)| {
+        .map(|(i, (v, drawn))| {
             let m = v.pose.camera_to_object.to_homogeneous();
             ViewRecord {
                 file: super::layout::view_file(i),
                 camera_to_object: std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])),
                 points: v.cloud.len(),
+                protocol: drawn.as_ref().and_then(|d| serde_json::to_value(d).ok()),
             }
         })
         .collect();
     let views_file = ViewsFile {
-        intrinsics: Some(([k.fx, k.fy, k.cx, k.cy], [k.width, k.height])),
+        // Mixed views each have their own camera (in their record).
+        intrinsics: (config.protocol == Protocol::Fixed)
+            .then_some(([k.fx, k.fy, k.cx, k.cy], [k.width, k.height])),
         views: records,
     };
-    let partials: Vec<PointCloud> = views.into_iter().map(|v| v.cloud).collect();
+    let partials: Vec<PointCloud> = views.into_iter().map(|(v, _)| v.cloud).collect();
     writer.write_object_files(
         job.split,
         &job.category,
@@ -509,6 +687,10 @@ pub fn make_dataset(
             },
             "fractions": config.fractions,
             "min_view_points": config.min_view_points,
+            "protocol": match config.protocol {
+                Protocol::Fixed => "fixed",
+                Protocol::Mixed => "mixed",
+            },
             "viewpoints": match config.viewpoints {
                 Viewpoints::Sphere => serde_json::json!("sphere"),
                 Viewpoints::Elevation { up, min_deg, max_deg } => serde_json::json!({

@@ -53,6 +53,7 @@ fn write_small(root: &Path) -> Vec<CategoryEntry> {
                                 [0.0, 0.0, 0.0, 1.0],
                             ],
                             points: 20 + v * 5,
+                            protocol: None,
                         })
                         .collect(),
                 };
@@ -516,5 +517,89 @@ mod make_plan {
         })
         .unwrap_err();
         assert!(err.to_string().contains("no mesh files"), "{err}");
+    }
+}
+
+mod mixed_protocol {
+    #![allow(clippy::unwrap_used)]
+    use super::super::layout::{ViewsFile, VIEWS_FILE};
+    use super::super::make::{make_dataset, MakeConfig, Protocol, Source, ViewProtocol};
+    use crate::shapes::Category;
+
+    fn config() -> MakeConfig {
+        MakeConfig {
+            source: Source::Procedural {
+                categories: vec![Category::Mug, Category::Table],
+                per_category: 3,
+            },
+            complete_points: 512,
+            views: 6,
+            protocol: Protocol::Mixed,
+            ..MakeConfig::default()
+        }
+    }
+
+    fn all_views(dir: &std::path::Path) -> Vec<(String, ViewsFile)> {
+        let mut out = Vec::new();
+        for entry in walk(dir) {
+            if entry.file_name().is_some_and(|n| n == VIEWS_FILE) {
+                let v: ViewsFile = serde_json::from_slice(&std::fs::read(&entry).unwrap()).unwrap();
+                out.push((entry.display().to_string(), v));
+            }
+        }
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                out.extend(walk(&p));
+            } else {
+                out.push(p);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_view_draws_and_records_its_own_camera_deterministically() {
+        let a = tempfile::tempdir().unwrap();
+        let b = tempfile::tempdir().unwrap();
+        let summary = make_dataset(&config(), a.path(), &|_, _| {}).unwrap();
+        assert!(summary.failed.is_empty(), "{:?}", summary.failed);
+        make_dataset(&config(), b.path(), &|_, _| {}).unwrap();
+        let (va, vb) = (all_views(a.path()), all_views(b.path()));
+        assert_eq!(va.len(), 6);
+        let mut resolutions = std::collections::BTreeSet::new();
+        let mut noises = std::collections::BTreeSet::new();
+        let mut ratios = Vec::new();
+        for ((_, fa), (_, fb)) in va.iter().zip(&vb) {
+            assert_eq!(fa.intrinsics, None, "mixed views have no shared camera");
+            for (ra, rb) in fa.views.iter().zip(&fb.views) {
+                assert_eq!(ra, rb, "same seed, same views");
+                assert!(ra.points >= config().min_view_points);
+                let p: ViewProtocol = serde_json::from_value(ra.protocol.clone().unwrap()).unwrap();
+                // The box centre's bounding sphere has radius ≤ diagonal / 2, so the
+                // 1.05 r floor never lifts the drawn distance.
+                assert!(
+                    (0.6 - 1e-9..=4.0 + 1e-9).contains(&p.distance_over_diagonal),
+                    "{p:?}"
+                );
+                assert!(p.keep > 0.0 && p.keep <= 1.0 && (0.0..0.08).contains(&p.table_cut));
+                resolutions.insert(p.resolution);
+                noises.insert(p.noise.clone());
+                ratios.push(p.distance_over_diagonal);
+            }
+        }
+        // 36 views cover the spread, not one camera.
+        assert!(resolutions.len() >= 2, "{resolutions:?}");
+        assert!(noises.len() >= 2, "{noises:?}");
+        let (lo, hi) = ratios
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(l, h), &r| (l.min(r), h.max(r)));
+        assert!(lo < 1.2 && hi > 2.0, "distances {lo}..{hi}");
     }
 }

@@ -127,7 +127,7 @@ impl Default for ModelConfig {
 }
 
 /// The names [`ModelConfig::preset`] accepts.
-pub const PRESETS: [&str; 5] = ["paper", "bottle", "small", "tiny", "pcn"];
+pub const PRESETS: [&str; 6] = ["paper", "bottle", "cpu", "small", "tiny", "pcn"];
 
 impl ModelConfig {
     /// The paper's network: k = 20, one GAT layer, 1,024 coarse points, coarse graph k = 5,
@@ -222,6 +222,41 @@ impl ModelConfig {
         }
     }
 
+    /// The CPU-trainable model with the paper's output: k = 12, 1,024 coarse points, 4 × 4
+    /// grid → 16,384 fine points, as [`ModelConfig::paper`] in structure.
+    ///
+    /// Widths: GAT d = 48; `M_θ1` 3→64→128; `M_θ2` 304→256→512 (latent 512); coarse FC
+    /// 512→512→512→3072; GCN 32; `C_map` 32→64; `G_map` 128→64; `M_φ1` 160→128→128; `M_φ2`
+    /// 64→3; `M_φσ` 64→32→1; refinement 64→64→3.
+    ///
+    /// Why these: on a 2-core CPU a training step is paid per point, not per parameter. The
+    /// coarse FC runs once per cloud, so it carries most of the weights (1024 coarse points
+    /// need a 3,072-wide output layer); everything that runs on the 16,384 fine points (the
+    /// grid and the refinement) is kept narrow, and the encoder on 2,048 input points is 1.5×
+    /// `small`'s width. 1,024 coarse points (not `small`'s 256) is what lets the output follow
+    /// thin and flat parts: a coarse point per ~3 % of the object's surface instead of ~0.4 %.
+    #[must_use]
+    pub fn cpu() -> Self {
+        ModelConfig {
+            k: 12,
+            gat_dim: 48,
+            cart_mlp: vec![64, 128],
+            fuse_hidden: vec![256],
+            latent: 512,
+            coarse: 1024,
+            coarse_fc: vec![512, 512],
+            gcn_dim: 32,
+            c_map: vec![32, 64],
+            g_map: vec![128, 64],
+            phi1: vec![128, 128],
+            phi2_hidden: vec![64],
+            phi_sigma_hidden: vec![64, 32],
+            refine_hidden: vec![64, 64],
+            folding_hidden: vec![64, 64],
+            ..ModelConfig::paper()
+        }
+    }
+
     /// A very small model for tests: k = 8, 32 coarse points, 2 × 2 grid → 128 fine points.
     #[must_use]
     pub fn tiny() -> Self {
@@ -256,6 +291,7 @@ impl ModelConfig {
         match name {
             "paper" => Ok(Self::paper()),
             "bottle" => Ok(Self::bottle()),
+            "cpu" => Ok(Self::cpu()),
             "small" => Ok(Self::small()),
             "tiny" => Ok(Self::tiny()),
             "pcn" => Ok(Self::pcn()),

@@ -44,6 +44,29 @@ pub struct LrDecay {
     pub every: u64,
 }
 
+impl std::str::FromStr for LrDecay {
+    type Err = Error;
+
+    /// `GAMMA:EVERY`, e.g. `0.7:40` (PCN's) or `1:1` (constant).
+    fn from_str(spec: &str) -> Result<Self> {
+        let bad = || {
+            Error::invalid(
+                "lr_decay",
+                format!("{spec:?}: expected GAMMA:EVERY, e.g. 0.7:40 (×0.7 every 40 epochs)"),
+            )
+        };
+        let (g, e) = spec.split_once(':').ok_or_else(bad)?;
+        let decay = LrDecay {
+            gamma: g.trim().parse().map_err(|_| bad())?,
+            every: e.trim().parse().map_err(|_| bad())?,
+        };
+        if !(decay.gamma > 0.0 && decay.gamma <= 1.0) || decay.every == 0 {
+            return Err(bad());
+        }
+        Ok(decay)
+    }
+}
+
 impl Default for LrDecay {
     fn default() -> Self {
         LrDecay {
@@ -115,6 +138,11 @@ pub struct TrainConfig {
     /// bf16 keeps fp32 weights, optimiser state and loss, see [`crate::model::precision`]).
     #[serde(default)]
     pub precision: Precision,
+    /// Warm start: the run's first weights come from this checkpoint (of the same network),
+    /// the optimiser state starts at zero. `None` (default): seeded random initialisation.
+    /// This is how a model is trained on across sessions with new data or a new recipe.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<std::path::PathBuf>,
 }
 
 fn default_model() -> ModelSpec {
@@ -174,6 +202,7 @@ impl Default for TrainConfig {
             device: default_device(),
             threads: None,
             precision: Precision::Fp32,
+            init: None,
         }
     }
 }

@@ -145,6 +145,79 @@ impl AlphaSchedule {
     }
 }
 
+impl std::str::FromStr for AlphaSchedule {
+    type Err = Error;
+
+    /// Parses the command-line spelling of a schedule:
+    ///
+    /// - `0.5` — constant α;
+    /// - `pcn` — PCN's steps ([`AlphaSchedule::default`]);
+    /// - `pcn:TOTAL` — PCN's milestones scaled to a run of `TOTAL` steps (PCN's 10k/20k/50k of
+    ///   its 300k steps become 3.3 %, 6.7 % and 16.7 % of `TOTAL`), so a short run reaches
+    ///   α = 1 instead of training the fine output at 1 % weight throughout;
+    /// - `ramp:FROM:TO:STEPS` — linear from `FROM` to `TO` over `STEPS` steps, then `TO`;
+    /// - `steps:A@S,B@S,…` — piecewise constant, `A` from step `S` on (first `S` = 0).
+    ///
+    /// ```
+    /// use gascn_core::train::AlphaSchedule;
+    /// let s: AlphaSchedule = "ramp:0.1:1:1000".parse()?;
+    /// assert!((s.alpha_at(500) - 0.55).abs() < 1e-12);
+    /// assert_eq!("pcn:3000".parse::<AlphaSchedule>()?.alpha_at(3000), 1.0);
+    /// # Ok::<(), gascn_core::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] naming `alpha` for a spelling not listed above or a
+    /// schedule that fails [`AlphaSchedule::validate`].
+    fn from_str(spec: &str) -> Result<Self> {
+        let bad = |why: &str| {
+            Error::invalid(
+                "alpha",
+                format!(
+                    "{spec:?}: {why} (expected a number, pcn, pcn:TOTAL_STEPS, \
+                     ramp:FROM:TO:STEPS or steps:A@STEP,B@STEP,…)"
+                ),
+            )
+        };
+        let num = |s: &str| s.trim().parse::<f64>().map_err(|_| bad("not a number"));
+        let int = |s: &str| s.trim().parse::<u64>().map_err(|_| bad("not a step count"));
+        let parts: Vec<&str> = spec.trim().split(':').collect();
+        let schedule = match parts.as_slice() {
+            ["pcn"] => AlphaSchedule::default(),
+            ["pcn", total] => {
+                let total = int(total)?;
+                if total < 30 {
+                    return Err(bad("a scaled PCN schedule needs at least 30 steps"));
+                }
+                // PCN: 300k steps, milestones at 10k, 20k, 50k.
+                AlphaSchedule::Steps {
+                    values: vec![0.01, 0.1, 0.5, 1.0],
+                    at_steps: vec![0, total / 30, total / 15, total / 6],
+                }
+            }
+            ["ramp", from, to, steps] => AlphaSchedule::Linear {
+                from: num(from)?,
+                to: num(to)?,
+                over_steps: int(steps)?,
+            },
+            ["steps", list] => {
+                let mut values = Vec::new();
+                let mut at_steps = Vec::new();
+                for item in list.split(',') {
+                    let (a, s) = item.split_once('@').ok_or_else(|| bad("A@STEP expected"))?;
+                    values.push(num(a)?);
+                    at_steps.push(int(s)?);
+                }
+                AlphaSchedule::Steps { values, at_steps }
+            }
+            [single] => AlphaSchedule::Constant(num(single)?),
+            _ => return Err(bad("unknown form")),
+        };
+        schedule.validate()?;
+        Ok(schedule)
+    }
+}
+
 /// Configuration of the training loss.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LossConfig {

@@ -230,8 +230,27 @@ impl Trainer {
         setup_threads(&config);
         fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
         tch::manual_seed(config.seed as i64);
-        let vs = nn::VarStore::new(device);
-        let mut model = Gascn::new(&vs.root(), &model_cfg)?;
+        let (vs, mut model) = match &config.init {
+            None => {
+                let vs = nn::VarStore::new(device);
+                let model = Gascn::new(&vs.root(), &model_cfg)?;
+                (vs, model)
+            }
+            Some(init) => {
+                let (vs, init_cfg, model) = load_checkpoint(init, device)?;
+                if init_cfg != model_cfg {
+                    return Err(Error::invalid(
+                        "init",
+                        format!(
+                            "{} holds another network than the run's (preset or widths \
+                             differ): a warm start needs the same network",
+                            init.display()
+                        ),
+                    ));
+                }
+                (vs, model)
+            }
+        };
         model.set_precision(config.precision);
         let params = trainable(&vs);
         let moments = params

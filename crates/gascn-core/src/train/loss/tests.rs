@@ -223,3 +223,44 @@ fn shape_errors() {
         0
     )));
 }
+
+#[test]
+fn schedules_parse_from_their_command_line_spelling() {
+    let parse = |s: &str| s.parse::<AlphaSchedule>();
+    assert_eq!(parse("0.25").unwrap(), AlphaSchedule::Constant(0.25));
+    assert_eq!(parse("pcn").unwrap(), AlphaSchedule::default());
+    // PCN's 10k/20k/50k of 300k, scaled to 6,000 steps.
+    assert_eq!(
+        parse("pcn:6000").unwrap(),
+        AlphaSchedule::Steps {
+            values: vec![0.01, 0.1, 0.5, 1.0],
+            at_steps: vec![0, 200, 400, 1000],
+        }
+    );
+    assert_eq!(
+        parse("ramp:0.1:1:100").unwrap(),
+        AlphaSchedule::Linear {
+            from: 0.1,
+            to: 1.0,
+            over_steps: 100
+        }
+    );
+    let steps = parse("steps:0.1@0,1@500").unwrap();
+    assert_eq!(steps.alpha_at(499), 0.1);
+    assert_eq!(steps.alpha_at(500), 1.0);
+    for bad in [
+        "",
+        "-1",
+        "nan",
+        "pcn:10",
+        "pcn:x",
+        "ramp:1:2",
+        "steps:1@5",
+        "steps:1",
+        "wave:1",
+        "steps:1@0,2@0",
+    ] {
+        let err = parse(bad).unwrap_err().to_string();
+        assert!(err.contains("alpha"), "{bad:?}: {err}");
+    }
+}

@@ -46,14 +46,15 @@ from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: Bump when anything that changes the set's files changes (objects, protocols, scanner,
-#: sampling); a cache with another version is rebuilt.
+#: Bump when the code that makes the set changes (scanner, sampling, post-processing); the
+#: tables and constants above and below are in the cache key by value (`recipe`).
 SET_VERSION = 1
 #: The one seed everything random in the set derives from.
 SET_SEED = 13_013
-#: Procedural test objects use seeds SEED_BASE + i (i = 0, 1, …). Training data draws
-#: `procedural_shape` seeds from 64-bit mixed (hashed) seeds, which land in this range of
-#: 10^6 small integers with probability ~5e-14 per object.
+#: Procedural test objects use seeds PROCEDURAL_SEED_BASE + i (i = 0, 1, …, under 20 per
+#: family). Training data (`make-dataset --procedural`) draws each shape's seed as a 64-bit
+#: mixed (hashed) seed, which hits one of these with probability ~1e-18 per object; a training
+#: recipe must not pass seeds in [PROCEDURAL_SEED_BASE, PROCEDURAL_SEED_BASE + 1000) itself.
 PROCEDURAL_SEED_BASE = 7_000_000
 #: Ground-truth surface samples per object.
 GT_POINTS = 16_384
@@ -160,7 +161,7 @@ class Protocol:
 PROTOCOLS: list[Protocol] = [
     Protocol("near-640", "gascn", (0.6, 1.0), (640, 480), None, "off"),
     Protocol("table-320", "gascn", (1.0, 2.0), (320, 240), (15.0, 60.0), "realistic", table_cut=True),
-    Protocol("far-160", "gascn", (2.5, 4.0), (160, 120), (0.0, 80.0), "realistic"),
+    Protocol("far-160", "gascn", (2.5, 4.0), (160, 120), (0.0, 80.0), "off"),
     Protocol("sparse-320", "gascn", (1.0, 2.5), (320, 240), None, "off", sparse=(200, 600)),
     Protocol("indep-160", "numpy", (2.0, 2.0), (160, 120), None, "off"),
     Protocol("indep-320-noisy", "numpy", (2.0, 2.0), (320, 240), (10.0, 50.0), "realistic", table_cut=True),
@@ -255,7 +256,7 @@ def read_ply_mesh(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
                 if n == 0:
                     tris = np.zeros((0, 3), np.int64)
                     continue
-                first = int(np.frombuffer(data, cdt, 1, pos)[0]) if n else 3
+                first = int(np.frombuffer(data, cdt, 1, pos)[0])
                 size = n * rec.itemsize
                 if first == 3 and pos + size <= len(data):
                     faces = np.frombuffer(data, rec, n, pos)
@@ -272,10 +273,10 @@ def read_ply_mesh(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
                 tris = _fan(polys)
             else:
                 dt = np.dtype([(p[0], "<" + p[1]) for p in el["props"]])
-                arr = np.frombuffer(data, dt, el["count"], pos)
+                table: Any = np.frombuffer(data, dt, el["count"], pos)
                 pos += dt.itemsize * el["count"]
                 if el["name"] == "vertex":
-                    verts = np.stack([arr["x"], arr["y"], arr["z"]], axis=1).astype(np.float64)
+                    verts = np.stack([table["x"], table["y"], table["z"]], axis=1).astype(np.float64)
     if verts is None or tris is None:
         raise ValueError(f"{path}: no vertex or face element")
     if len(tris) and (tris.min() < 0 or tris.max() >= len(verts)):
@@ -674,10 +675,26 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def recipe(quick: bool) -> dict[str, Any]:
+    """The tables and constants the set is made from (part of the cache key)."""
+    return {
+        "seed": SET_SEED, "procedural_seed_base": PROCEDURAL_SEED_BASE, "gt_points": GT_POINTS,
+        "min_view_points": MIN_VIEW_POINTS, "max_attempts": MAX_ATTEMPTS, "flat_ratio": FLAT_RATIO,
+        "fill": FILL, "table_margin": [table_margin(h) for h in (0.02, 0.1, 1.0)],
+        "ycb": QUICK_YCB if quick else YCB_HELD_OUT,
+        "procedural": QUICK_PROCEDURAL if quick else PROCEDURAL,
+        "protocols": [asdict(p) for p in (QUICK_PROTOCOLS if quick else PROTOCOLS)],
+    }
+
+
 def set_key(quick: bool, ycb_dir: Path | None) -> dict[str, Any]:
+    """What a cached set must match to be reused: SET_VERSION (the code), a digest of the
+    recipe, the mode and the YCB files' hashes."""
     names = (QUICK_YCB if quick else list(YCB_HELD_OUT)) if ycb_dir is not None else []
+    digest = hashlib.sha256(json.dumps(recipe(quick), sort_keys=True).encode()).hexdigest()[:16]
     return {
         "set_version": SET_VERSION,
+        "recipe": digest,
         "quick": quick,
         "ycb": {n: sha256(ycb_dir / f"{n}.ply") for n in names if (ycb_dir / f"{n}.ply").is_file()}
         if ycb_dir is not None else {},
@@ -810,10 +827,11 @@ def aggregate(results: Sequence[dict[str, Any]], rows: Sequence[str]) -> dict[st
         sel = [r for r in results if g == "overall" or r["group"] == g]
         if sel:
             out[g] = {"views": len(sel), "objects": len({r["object"] for r in sel}), "rows": mean_rows(sel, rows)}
-    out["protocols"] = {}
-    for p in dict.fromkeys(r["protocol"] for r in results):
-        sel = [r for r in results if r["protocol"] == p]
-        out["protocols"][p] = {"views": len(sel), "rows": mean_rows(sel, rows)}
+    for part, field in (("protocols", "protocol"), ("sources", "source")):
+        out[part] = {}
+        for p in dict.fromkeys(r[field] for r in results):
+            sel = [r for r in results if r[field] == p]
+            out[part][p] = {"views": len(sel), "objects": len({r["object"] for r in sel}), "rows": mean_rows(sel, rows)}
     return out
 
 
@@ -839,12 +857,14 @@ def markdown(agg: dict[str, Any], rows: Sequence[str], title: str) -> str:
                 f"{m['f_diag'] - base['f_diag']:+.3f} | {a['views']} |"
             )
         lines.append("")
-    lines += ["### by protocol (all groups): CD-L1/diag ×1e3 / F@1 % diag", "",
-              "| protocol | views | " + " | ".join(rows) + " |", "|---|---:|" + "---:|" * len(rows)]
-    for p, a in agg["protocols"].items():
-        cells = [f"{1e3 * a['rows'][r]['cd_l1_diag']:.2f} / {a['rows'][r]['f_diag']:.3f}" for r in rows]
-        lines.append(f"| {p} | {a['views']} | " + " | ".join(cells) + " |")
-    lines.append("")
+    cols = [r for r in rows if r != SURFACE_ROW]  # the same in every protocol
+    for part, what in (("protocols", "protocol"), ("sources", "source")):
+        lines += [f"### by {what} (all groups): CD-L1/diag ×1e3 / F@1 % diag", "",
+                  f"| {what} | views | " + " | ".join(cols) + " |", "|---|---:|" + "---:|" * len(cols)]
+        for p, a in agg[part].items():
+            cells = [f"{1e3 * a['rows'][r]['cd_l1_diag']:.2f} / {a['rows'][r]['f_diag']:.3f}" for r in cols]
+            lines.append(f"| {p} | {a['views']} | " + " | ".join(cells) + " |")
+        lines.append("")
     return "\n".join(lines)
 
 

@@ -797,7 +797,15 @@ ROW_KEYS = ("cd_l1_diag", "f_diag", "cd_l1", "f_1cm", "outliers", "precision_dia
 
 
 def mean_rows(views: Sequence[dict[str, Any]], rows: Sequence[str]) -> dict[str, dict[str, float]]:
-    return {r: {k: float(np.mean([v["scores"][r][k] for v in views])) for k in ROW_KEYS} for r in rows}
+    """Means over views of each row's scores, plus the spread of the outlier share over views
+    (median, 90th percentile, largest)."""
+    out: dict[str, dict[str, float]] = {}
+    for r in rows:
+        out[r] = {k: float(np.mean([v["scores"][r][k] for v in views])) for k in ROW_KEYS}
+        o = np.array([v["scores"][r]["outliers"] for v in views])
+        out[r].update(outliers_p50=float(np.median(o)), outliers_p90=float(np.quantile(o, 0.9)),
+                      outliers_max=float(o.max()))
+    return out
 
 
 def evaluate(cache: Path, manifest: dict[str, Any], comp_dirs: dict[str, Path]) -> list[dict[str, Any]]:

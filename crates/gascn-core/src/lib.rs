@@ -49,6 +49,7 @@ pub mod registration;
 pub mod render;
 pub mod seed;
 pub mod shapes;
+mod test_hook;
 pub mod train;
 
 pub use cloud::{Point3, PointCloud};

@@ -1,8 +1,6 @@
 //! 16-bit depth PNGs (as YCB, TUM and most RGB-D drivers write them) and validity masks.
 
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
 
 use image::codecs::png::PngEncoder;
 use image::{DynamicImage, ImageBuffer, ImageError, ImageReader, Luma};
@@ -10,6 +8,7 @@ use image::{DynamicImage, ImageBuffer, ImageError, ImageReader, Luma};
 use super::{depth_to_points, DepthImage, Intrinsics};
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
+use crate::io::write_atomic;
 
 /// The raw-units-per-metre scale most RGB-D datasets use: depth stored in millimetres.
 pub const DEFAULT_DEPTH_SCALE: f64 = 1000.0;
@@ -188,14 +187,14 @@ pub fn write_depth_png(path: impl AsRef<Path>, image: &DepthImage, depth_scale: 
                 ),
             )
         })?;
-    let tmp = temp_path(path);
-    let written = write_png_file(&tmp, &buffer)
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e)));
-    if written.is_err() {
-        // Best effort: the original error is what matters to the caller.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
+    write_atomic(path, |w| {
+        buffer
+            .write_with_encoder(PngEncoder::new(w))
+            .map_err(|e| match e {
+                ImageError::IoError(source) => Error::io(path, source),
+                other => Error::format(path, "PNG", other.to_string()),
+            })
+    })
 }
 
 /// Raw 16-bit values for the depths of `image`.
@@ -217,30 +216,4 @@ fn quantise_to_u16(image: &DepthImage, depth_scale: f64) -> Result<Vec<u16>> {
             Ok(raw as u16)
         })
         .collect()
-}
-
-/// A temporary sibling of `path`: `.<name>.<pid>.<n>.tmp` in the same directory, so the final
-/// rename never crosses file systems; `n` counts calls so threads writing the same path at
-/// once do not share a temporary file.
-fn temp_path(path: &Path) -> PathBuf {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "depth.png".to_owned());
-    path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()))
-}
-
-fn write_png_file(tmp: &Path, buffer: &ImageBuffer<Luma<u16>, Vec<u16>>) -> Result<()> {
-    let file = std::fs::File::create(tmp).map_err(|e| Error::io(tmp, e))?;
-    let mut writer = BufWriter::new(file);
-    buffer
-        .write_with_encoder(PngEncoder::new(&mut writer))
-        .map_err(|e| match e {
-            ImageError::IoError(source) => Error::io(tmp, source),
-            other => Error::format(tmp, "PNG", other.to_string()),
-        })?;
-    writer.flush().map_err(|e| Error::io(tmp, e))?;
-    writer.get_ref().sync_all().map_err(|e| Error::io(tmp, e))
 }

@@ -416,6 +416,8 @@ fn make_object(
 }
 
 /// Makes (or resumes) a dataset in `out`. `progress(done, total)` is called after each object.
+/// Temporary files that a killed run left under `out` are removed first (see
+/// [`crate::io::remove_stale_temps`]).
 ///
 /// Objects are made in parallel (rayon). One object failing (an unreadable mesh file, a view
 /// that stays empty) does not stop the others: it is listed in [`MakeSummary::failed`]. The
@@ -437,6 +439,9 @@ pub fn make_dataset(
         ));
     }
     let jobs = plan(config)?;
+    // A killed run of this job left the temporary file of each write it was in; the folder
+    // is this job's (writes of a live process, a concurrent job's, are spared).
+    crate::io::remove_stale_temps_under(out)?;
     let writer = DatasetWriter::create(out)?;
     let done = AtomicUsize::new(0);
     let redrawn = AtomicUsize::new(0);

@@ -313,7 +313,9 @@ impl Drop for TempFile {
 
 /// Writes a file atomically: `f` writes into a temporary file in the same directory
 /// (`.NAME.tmp-PID-N`), which is flushed, fsynced and then renamed over `path`. When `f` or any
-/// step fails, the temporary file is removed and `path` is left untouched.
+/// step fails, the temporary file is removed and `path` is left untouched. A process killed in
+/// the middle leaves its temporary file behind; [`remove_stale_temps`] clears it on the next
+/// run.
 ///
 /// I/O errors are reported against `path`. `f` should do the same for its own errors.
 ///
@@ -372,6 +374,14 @@ pub fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> Result<
         .map_err(|e| Error::io(path, e.into_error()))?;
     file.sync_all().map_err(|e| Error::io(path, e))?;
     drop(file);
+    crate::test_hook::stall(
+        || format!("write:{}", file_name.to_string_lossy()),
+        None,
+        || {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+            Ok::<(), Error>(())
+        },
+    )?;
     fs::rename(&tmp.path, path).map_err(|e| Error::io(path, e))?;
     tmp.keep = true;
     // Make the rename itself durable; best effort, since not every platform or filesystem
@@ -380,6 +390,133 @@ pub fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> Result<
         let _ = d.sync_all();
     }
     Ok(())
+}
+
+/// The target file name and the writer's process id of a temporary file named as
+/// [`write_atomic`] names them, `.NAME.tmp-PID-N` (also `.NAME.tmp-PID`, which the trainer's
+/// optimiser files used to get); `None` for any other name.
+///
+/// ```
+/// use gascn_core::io::temp_file_target;
+///
+/// assert_eq!(temp_file_target(".last.safetensors.tmp-4242-7"), Some(("last.safetensors", 4242)));
+/// assert_eq!(temp_file_target("last.safetensors"), None);
+/// assert_eq!(temp_file_target(".notes.tmp-draft"), None);
+/// ```
+#[must_use]
+pub fn temp_file_target(name: &str) -> Option<(&str, u32)> {
+    let rest = name.strip_prefix('.')?;
+    let at = rest.rfind(".tmp-")?;
+    let (target, tail) = (&rest[..at], &rest[at + ".tmp-".len()..]);
+    let (pid, n) = tail.split_once('-').unwrap_or((tail, "0"));
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    if target.is_empty() || !digits(pid) || !digits(n) {
+        return None;
+    }
+    Some((target, pid.parse().ok()?))
+}
+
+/// Whether process `pid` is alive on this machine. This process counts as alive (its own
+/// writes may be in flight), and so does any PID this platform cannot check.
+fn writer_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        let Ok(raw) = libc::pid_t::try_from(pid) else {
+            // No process has such an id.
+            return false;
+        };
+        if raw == 0 {
+            // kill(0, …) would ask about this process group, not a process.
+            return true;
+        }
+        // SAFETY: signal 0 sends nothing; kill only checks that the process exists and may be
+        // signalled.
+        let exists = unsafe { libc::kill(raw, 0) } == 0
+            || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM);
+        // A killed process whose parent has not reaped it yet is a zombie: it writes nothing.
+        exists && !is_zombie(pid)
+    }
+    #[cfg(not(unix))]
+    {
+        true
+    }
+}
+
+#[cfg(unix)]
+fn is_zombie(pid: u32) -> bool {
+    // /proc/PID/stat is "PID (COMMAND) STATE …"; COMMAND may itself hold ") ".
+    fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+        s.rfind(") ")
+            .and_then(|i| s[i + 2..].chars().next())
+            .is_some_and(|state| matches!(state, 'Z' | 'X'))
+    })
+}
+
+/// Removes the temporary files that writers killed in the middle of a [`write_atomic`] left in
+/// `dir` (not in its subfolders), for the targets `owned` accepts (by file name), and returns
+/// the paths removed. A missing `dir` has none.
+///
+/// A temporary file is stale when the process named in it is no longer alive on this machine;
+/// the files of live writers (concurrent jobs, and this process) are never touched, so a job
+/// may clean up while another writes into the same folder. (The PID says nothing about a
+/// writer on another machine sharing the folder: machines must split a job by output, as
+/// `gascn-cli complete --shard` does, for their temporaries to be safe.)
+///
+/// # Errors
+/// [`Error::Io`] when `dir` cannot be read or a stale file cannot be removed.
+pub fn remove_stale_temps(dir: &Path, owned: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
+    let entries = match fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(dir, e)),
+    };
+    let mut removed = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name();
+        let Some((target, pid)) = name.to_str().and_then(temp_file_target) else {
+            continue;
+        };
+        if !owned(target) || writer_alive(pid) {
+            continue;
+        }
+        let path = entry.path();
+        match fs::remove_file(&path) {
+            Ok(()) => removed.push(path),
+            // Another job cleaning the same folder got there first.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(Error::io(&path, e)),
+        }
+    }
+    Ok(removed)
+}
+
+/// [`remove_stale_temps`] of every target in `root` and in every folder under it (symbolic
+/// links are not followed), for a job that owns the whole tree.
+///
+/// # Errors
+/// As [`remove_stale_temps`].
+pub fn remove_stale_temps_under(root: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        removed.extend(remove_stale_temps(&dir, |_| true)?);
+        let entries = match fs::read_dir(&dir) {
+            Ok(e) => e,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(Error::io(&dir, e)),
+        };
+        for entry in entries {
+            let entry = entry.map_err(|e| Error::io(&dir, e))?;
+            if entry.file_type().is_ok_and(|t| t.is_dir()) {
+                stack.push(entry.path());
+            }
+        }
+    }
+    Ok(removed)
 }
 
 /// Shortens a message from a parser or a file to something that fits in an error line.

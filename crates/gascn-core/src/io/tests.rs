@@ -685,6 +685,80 @@ fn write_atomic_needs_a_file_name() {
     assert!(matches!(err, Error::InvalidArgument { name: "path", .. }));
 }
 
+#[test]
+fn temp_names_parse_to_their_target_and_writer() {
+    assert_eq!(temp_file_target(".a.ply.tmp-12-0"), Some(("a.ply", 12)));
+    // The trainer's optimiser files used to have no counter.
+    assert_eq!(
+        temp_file_target(".optim-0000000004.safetensors.tmp-99"),
+        Some(("optim-0000000004.safetensors", 99))
+    );
+    // A target may itself hold ".tmp-".
+    assert_eq!(temp_file_target("..tmp-x.tmp-7-1"), Some((".tmp-x", 7)));
+    for other in [
+        "a.ply",
+        "a.ply.tmp-12-0",
+        ".a.ply.tmp-",
+        ".a.ply.tmp-12-",
+        ".a.ply.tmp-x-0",
+        ".a.ply.tmp-12-0-1",
+        "..tmp-1-0",
+    ] {
+        assert_eq!(temp_file_target(other), None, "{other}");
+    }
+}
+
+#[test]
+#[cfg(unix)]
+fn stale_temporary_files_of_dead_writers_go_and_live_ones_stay() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // No process has this id (Linux caps PIDs at 2^22); this process and its parent are alive.
+    let dead = ".a.ply.tmp-2147483647-0";
+    let dead_other = ".b.ply.tmp-2147483647-3";
+    let mine = format!(".a.ply.tmp-{}-1", std::process::id());
+    let parent = format!(".a.ply.tmp-{}-2", std::os::unix::process::parent_id());
+    let kept = ["a.ply", "notes.tmp-1", "sub"];
+    for name in [dead, dead_other, &mine, &parent, "a.ply", "notes.tmp-1"] {
+        std::fs::write(dir.path().join(name), b"x").expect("write");
+    }
+    std::fs::create_dir(dir.path().join("sub")).expect("mkdir");
+    std::fs::write(dir.path().join("sub").join(dead), b"x").expect("write");
+    let names = |d: &Path| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .expect("list")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    // Only the targets asked for, only this folder.
+    let removed = remove_stale_temps(dir.path(), |t| t == "a.ply").expect("clean");
+    assert_eq!(removed, vec![dir.path().join(dead)]);
+    let mut expected: Vec<String> = [dead_other, &mine, &parent]
+        .iter()
+        .map(ToString::to_string)
+        .chain(kept.iter().map(ToString::to_string))
+        .collect();
+    expected.sort();
+    assert_eq!(names(dir.path()), expected);
+    // The whole tree.
+    let mut removed = remove_stale_temps_under(dir.path()).expect("clean");
+    removed.sort();
+    assert_eq!(
+        removed,
+        vec![
+            dir.path().join(dead_other),
+            dir.path().join("sub").join(dead)
+        ]
+    );
+    assert!(names(&dir.path().join("sub")).is_empty());
+    assert!(names(dir.path()).contains(&mine) && names(dir.path()).contains(&parent));
+    // A folder that does not exist has nothing stale.
+    assert!(remove_stale_temps_under(&dir.path().join("none"))
+        .expect("nothing")
+        .is_empty());
+}
+
 fn arb_cloud() -> impl Strategy<Value = PointCloud> {
     let coord = prop_oneof![
         -1e6f32..1e6f32,

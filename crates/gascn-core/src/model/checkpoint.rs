@@ -44,7 +44,32 @@ pub fn save_checkpoint(
             format!("{k:?}: the gascn. prefix is reserved"),
         ));
     }
-    let vars: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
+    let vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    let cfg_json = serde_json::to_string(cfg)
+        .map_err(|e| Error::invalid("cfg", format!("cannot serialise: {e}")))?;
+    let mut meta = BTreeMap::from([
+        (CONFIG_KEY.to_string(), cfg_json),
+        (
+            VERSION_KEY.to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+    ]);
+    meta.extend(extra.iter().map(|(k, v)| (k.clone(), v.clone())));
+    write_tensors(path, &vars, &meta)
+}
+
+/// Writes `tensors` (as F32, sorted by name) and `metadata` as a safetensors file, atomically
+/// through [`write_atomic`] (so a writer killed in the middle leaves only a temporary file that
+/// [`crate::io::remove_stale_temps`] recognises).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be written; [`Error::Torch`] from libtorch.
+pub(crate) fn write_tensors(
+    path: &Path,
+    tensors: &[(String, Tensor)],
+    metadata: &BTreeMap<String, String>,
+) -> Result<()> {
+    let vars: BTreeMap<&str, &Tensor> = tensors.iter().map(|(k, t)| (k.as_str(), t)).collect();
     let mut header = Map::new();
     let mut data: Vec<u8> = Vec::new();
     for (name, t) in &vars {
@@ -58,17 +83,13 @@ pub fn save_checkpoint(
         let start = data.len();
         data.extend(v.iter().flat_map(|x| x.to_le_bytes()));
         header.insert(
-            name.clone(),
+            (*name).to_string(),
             json!({"dtype": "F32", "shape": t.size(), "data_offsets": [start, data.len()]}),
         );
     }
     let mut meta = Map::new();
     meta.insert("format".into(), Value::from("pt"));
-    let cfg_json = serde_json::to_string(cfg)
-        .map_err(|e| Error::invalid("cfg", format!("cannot serialise: {e}")))?;
-    meta.insert(CONFIG_KEY.into(), Value::from(cfg_json));
-    meta.insert(VERSION_KEY.into(), Value::from(env!("CARGO_PKG_VERSION")));
-    for (k, v) in extra {
+    for (k, v) in metadata {
         meta.insert(k.clone(), Value::from(v.as_str()));
     }
     header.insert("__metadata__".into(), Value::Object(meta));

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{cli, ok_json, spawn};
+use common::{cli, ok_json, spawn, Held};
 
 fn dataset(dir: &Path) {
     let out = cli(&[
@@ -127,30 +127,39 @@ fn trains_and_resumes() {
     assert_eq!(nothing.status.code(), Some(1));
 }
 
-#[test]
-fn a_killed_run_resumes_to_completion() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    dataset(&data);
-    let run = tmp.path().join("run");
-    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
-    let mut args = vec![
-        "train", "--data", d, "--out", r, "--epochs", "200", "--json",
-    ];
-    args.extend_from_slice(TINY);
-    let mut child = spawn(&args, false);
-    let start = Instant::now();
-    while !run.join("last.safetensors").is_file() {
-        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    // Finish a short run from wherever it was killed.
-    let s = ok_json(&cli(&["train", "--resume", r, "--epochs", "4", "--json"]));
-    let epochs = s["epochs"].as_u64().unwrap();
-    assert!(epochs >= 4, "{s}");
-    let lines = log(&run);
+/// The temporary files (`.NAME.tmp-PID-N`, the atomic writes' names) in `run`.
+fn temp_files(run: &Path) -> Vec<String> {
+    std::fs::read_dir(run)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp"))
+        .collect()
+}
+
+/// The `TrainState` stored in `run/last.safetensors`.
+fn saved_state(run: &Path) -> serde_json::Value {
+    let meta = gascn_core::model::checkpoint::read_metadata(run.join("last.safetensors")).unwrap();
+    serde_json::from_str(&meta[gascn_core::train::trainer::STATE_KEY]).unwrap()
+}
+
+/// Resumes `run` to `epochs` epochs and checks that nothing of an interruption remains: a
+/// consistent log with one validation per epoch, no temporary file, one optimiser file.
+fn resume_to_completion(run: &Path, epochs: u64) -> serde_json::Value {
+    let r = run.to_str().unwrap();
+    let s = ok_json(&cli(&[
+        "train",
+        "--resume",
+        r,
+        "--epochs",
+        &epochs.to_string(),
+        "--json",
+    ]));
+    assert_eq!(
+        (s["epochs"].as_u64(), s["stopped"].as_bool()),
+        (Some(epochs), Some(false)),
+        "{s}"
+    );
+    let lines = log(run);
     steps_consistent(&lines);
     let last_step = lines.iter().rev().find(|v| v["kind"] == "step").unwrap();
     assert_eq!(last_step["step"], s["steps"]);
@@ -160,11 +169,166 @@ fn a_killed_run_resumes_to_completion() {
         .map(|v| v["epoch"].as_u64().unwrap())
         .collect();
     assert_eq!(evals, (1..=epochs).collect::<Vec<_>>());
-    for e in std::fs::read_dir(&run).unwrap() {
-        let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp"), "{name}");
-    }
+    assert_eq!(
+        temp_files(run),
+        Vec::<String>::new(),
+        "temporary files left"
+    );
+    let optim: Vec<String> = std::fs::read_dir(run)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("optim-"))
+        .collect();
+    assert_eq!(optim, [saved_state(run)["optimizer"].as_str().unwrap()]);
     assert!(run.join("best.safetensors").is_file());
+    s
+}
+
+/// A new tiny run of `epochs` epochs in `run`: the arguments of `train`.
+fn train_args(data: &Path, run: &Path, epochs: u64) -> Vec<String> {
+    let mut args: Vec<String> = ["train", "--data", data.to_str().unwrap(), "--out"]
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    args.extend([
+        run.to_str().unwrap().to_string(),
+        "--epochs".into(),
+        epochs.to_string(),
+    ]);
+    args.push("--json".into());
+    args.extend(TINY.iter().map(ToString::to_string));
+    args
+}
+
+#[test]
+fn a_run_killed_inside_a_checkpoint_write_leaves_nothing_behind_once_resumed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let r = run.to_str().unwrap();
+    // One epoch (2 steps) saved, then a session killed inside its first write of
+    // last.safetensors (the end of epoch 2): the temporary file is complete, not yet renamed.
+    ok_json(&cli(&train_args(&data, &run, 1)));
+    let held = Held::start(
+        &["train", "--resume", r, "--epochs", "200", "--json"],
+        "write:last.safetensors",
+        None,
+    );
+    held.kill();
+    let left = temp_files(&run);
+    assert!(
+        left.len() == 1 && left[0].starts_with(".last.safetensors.tmp-"),
+        "the kill landed inside the write: {left:?}"
+    );
+    assert_eq!(
+        saved_state(&run)["step"],
+        2,
+        "the previous checkpoint stands"
+    );
+    let s = resume_to_completion(&run, 4);
+    assert_eq!(s["steps"], 8);
+}
+
+#[test]
+fn a_run_killed_between_writes_resumes_to_completion() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    // Killed in the forward pass of step 3: epoch 1 is saved, no write is in progress.
+    let held = Held::start(&train_args(&data, &run, 200), "forward@3", None);
+    held.kill();
+    assert_eq!(temp_files(&run), Vec::<String>::new());
+    assert_eq!(saved_state(&run)["step"], 2);
+    let s = resume_to_completion(&run, 4);
+    assert_eq!(s["steps"], 8);
+}
+
+/// The points of a step (and of the end of an epoch) at which a stop can arrive: every phase
+/// of step 3 (the first of epoch 2), then the validation and the checkpoint after step 4
+/// (the end of epoch 2). Two steps per epoch.
+const PHASES: [&str; 7] = [
+    "data@3",
+    "forward@3",
+    "loss@3",
+    "backward@3",
+    "optimizer@3",
+    "validation@4",
+    "checkpoint@4",
+];
+
+#[test]
+fn ctrl_c_in_any_phase_finishes_the_step_saves_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    for point in PHASES {
+        let run = tmp.path().join(format!("run-{point}"));
+        let release = tmp.path().join(format!("release-{point}"));
+        let mut held = Held::start(&train_args(&data, &run, 200), point, Some(&release));
+        held.interrupt();
+        held.wait_for("gascn test hook: stop requested");
+        std::fs::write(&release, b"").unwrap();
+        let (status, stdout, stderr) = held.finish();
+        assert!(status.success(), "{point}: {status}\n{stderr}");
+        let s: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        assert_eq!(s["stopped"], true, "{point}: {s}");
+        // Where the run stopped: the step in progress finished; a validation in progress is
+        // redone on resume; a checkpoint in progress completes.
+        let (steps, epoch, batch, evals) = match point {
+            "validation@4" => (4, 1, 2, 1),
+            "checkpoint@4" => (4, 2, 0, 2),
+            _ => (3, 1, 1, 1),
+        };
+        assert_eq!(s["steps"], steps, "{point}: {s}");
+        let state = saved_state(&run);
+        assert_eq!(
+            (&state["step"], &state["epoch"], &state["batch"]),
+            (&steps.into(), &epoch.into(), &batch.into()),
+            "{point}: {state}"
+        );
+        let lines = log(&run);
+        steps_consistent(&lines);
+        assert_eq!(
+            lines.iter().filter(|v| v["kind"] == "step").count(),
+            steps,
+            "{point}"
+        );
+        assert_eq!(
+            lines.iter().filter(|v| v["kind"] == "eval").count(),
+            evals,
+            "{point}"
+        );
+        assert_eq!(temp_files(&run), Vec::<String>::new(), "{point}");
+        assert_eq!(resume_to_completion(&run, 3)["steps"], 6, "{point}");
+    }
+}
+
+#[test]
+fn a_second_ctrl_c_in_any_phase_exits_at_once_and_the_run_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    for point in PHASES {
+        let run = tmp.path().join(format!("run-{point}"));
+        // Never released: held there, busy in libtorch, until the second Ctrl-C ends it.
+        let mut held = Held::start(&train_args(&data, &run, 200), point, None);
+        held.interrupt();
+        held.wait_for("gascn test hook: stop requested");
+        held.interrupt();
+        let (status, _, stderr) = held.finish();
+        assert_eq!(status.code(), Some(130), "{point}: {status}\n{stderr}");
+        // Not an error from inside libtorch torn down under the training thread.
+        assert!(!stderr.contains("error"), "{point}:\n{stderr}");
+        assert!(stderr.contains("interrupted again"), "{point}:\n{stderr}");
+        assert_eq!(
+            saved_state(&run)["step"],
+            2,
+            "{point}: the epoch-1 checkpoint stands"
+        );
+        assert_eq!(resume_to_completion(&run, 3)["steps"], 6, "{point}");
+    }
 }
 
 #[test]
@@ -215,7 +379,9 @@ fn ctrl_c_stops_after_saving_and_the_run_resumes() {
     let state: serde_json::Value =
         serde_json::from_str(&meta[gascn_core::train::trainer::STATE_KEY]).unwrap();
     assert_eq!(state["step"].as_u64().unwrap(), steps, "{state}");
-    let target = (s["epochs"].as_u64().unwrap() + 1).to_string();
+    // Two more epochs: a stop after the last step of an epoch leaves only its validation to
+    // do, so one more could add no step.
+    let target = (s["epochs"].as_u64().unwrap() + 2).to_string();
     let resumed = ok_json(&cli(&[
         "train", "--resume", r, "--epochs", &target, "--json",
     ]));

@@ -129,7 +129,7 @@ enum Command {
     /// validation), last.safetensors (after every epoch, with the optimiser state, so
     /// --resume continues exactly) and best.safetensors (lowest validation CD-L1). Ctrl-C
     /// finishes the current step, saves last.safetensors and exits; a second Ctrl-C exits at
-    /// once.
+    /// once (status 130) without saving.
     #[command(after_help = EXIT_CODES)]
     Train(TrainArgs),
     /// Train the paper's ablation variants (§4.3) on the same data and budget, and plot them

@@ -13,7 +13,8 @@ use tch::{nn::VarStore, Device};
 
 use super::{AblationArgs, TrainArgs};
 
-/// Set by the Ctrl-C handler; the trainer stops after the current step.
+/// Set by the Ctrl-C handler (on its own thread, which never calls libtorch); the trainer
+/// stops after the current step.
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// The preset by name, or the preset with its encoder/decoder switched (an ablation).
@@ -59,6 +60,9 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
 
 pub(super) fn train(a: &TrainArgs) -> Result<()> {
     let mut trainer = if let Some(run) = &a.resume {
+        if let Err(e) = std::fs::metadata(run) {
+            return Err(gascn_core::Error::io(run, e)).context("resuming a run");
+        }
         if !run.join(gascn_core::train::trainer::LAST_FILE).is_file() {
             bail!(
                 "{}: no {} to resume from (the run stopped before its first checkpoint?)",
@@ -96,18 +100,51 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
     report(&summary, a.json)
 }
 
+/// Ctrl-C: the first sets [`STOP`] (the trainer finishes its step, saves and returns); a
+/// second ends the process at once.
 fn install_ctrlc() -> Result<()> {
     static INSTALLED: std::sync::Once = std::sync::Once::new();
     let mut result = Ok(());
     INSTALLED.call_once(|| {
         result = ctrlc::set_handler(|| {
             if STOP.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
+                exit_now();
             }
+            eprintln!(
+                "gascn-cli: stopping after this step and saving (Ctrl-C again to exit at once, \
+                 losing the steps since the last checkpoint)"
+            );
         })
         .context("installing the Ctrl-C handler");
     });
     result
+}
+
+/// Ends the process with status 130 from the Ctrl-C handler's thread, without tearing it down.
+///
+/// `std::process::exit` would run the C++ static destructors, libtorch's global context among
+/// them, while the training thread is still inside libtorch: its next matrix product then
+/// fails ("Invalid (backend, op) pair" from `at::Context::float32Precision`) or crashes, and
+/// the run ends with that error instead of the interrupt. `_exit` ends every thread where it
+/// stands; every file is written atomically, so this loses only the unsaved steps (the next
+/// resume removes a temporary file a write in progress leaves).
+fn exit_now() -> ! {
+    const MESSAGE: &[u8] = b"gascn-cli: interrupted again: exiting without saving\n";
+    #[cfg(unix)]
+    {
+        // SAFETY: write(2) and _exit(2) are plain system calls on a static buffer; no Rust or
+        // C++ state is touched, which is the point.
+        unsafe {
+            libc::write(2, MESSAGE.as_ptr().cast(), MESSAGE.len());
+            libc::_exit(130);
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        use std::io::Write;
+        let _ = std::io::stderr().write_all(MESSAGE);
+        std::process::exit(130);
+    }
 }
 
 /// Runs `trainer` to its last epoch (or Ctrl-C) behind a progress bar whose lines start with
@@ -302,8 +339,9 @@ fn open_variant(dir: &Path, cfg: TrainConfig, data: &Path) -> Result<Trainer> {
         t.set_epochs(cfg.epochs)?;
         return Ok(t);
     }
-    // A run killed before its first checkpoint left only config.json and an empty log:
-    // nothing to keep, so start it again.
+    // A run killed before its first checkpoint left only config.json and an empty log (and
+    // perhaps the temporary file of a write in progress): nothing to keep, so start it again.
+    gascn_core::io::remove_stale_temps(dir, |_| true)?;
     if dir.exists() {
         for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
             let entry = entry?;

@@ -14,8 +14,8 @@
 //! - `best.safetensors` — the weights with the lowest validation CD-L1 so far.
 //!
 //! Every file is written to a temporary name and renamed, so a crash leaves the previous
-//! version. The optimiser file is written before `last.safetensors` refers to it, so the two
-//! always match.
+//! version (and the temporary file, which the next resume removes). The optimiser file is
+//! written before `last.safetensors` refers to it, so the two always match.
 //!
 //! # Exact resume
 //! Adam is implemented here (tch's optimiser hides its moments), the data order,
@@ -39,8 +39,8 @@ use crate::chamfer;
 use crate::cloud::Point3;
 use crate::data::{Augment, Batch, Dataset, FrameMode, Loader, LoaderConfig, Split, ViewChoice};
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
-use crate::model::checkpoint::read_metadata;
+use crate::io::{remove_stale_temps, write_atomic};
+use crate::model::checkpoint::{read_metadata, write_tensors};
 use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig};
 
 use super::config::TrainConfig;
@@ -189,6 +189,24 @@ fn open_splits(data: &Path) -> Result<(Dataset, Option<Dataset>)> {
     Ok((train, val))
 }
 
+/// The outcome of a validation pass that a stop may cut short.
+enum Validation {
+    /// The metrics (`None` without a validation split or samples) and the objects seen.
+    Done(Option<(chamfer::Metrics, usize)>),
+    /// `stop` was set before the pass finished.
+    Stopped,
+}
+
+/// The trainer's [`crate::test_hook`] points: while held, the thread keeps working in
+/// libtorch, as a long phase of a real step would.
+fn stall(point: impl FnOnce() -> String, stop: &AtomicBool) -> Result<()> {
+    crate::test_hook::stall(point, Some(stop), || -> Result<()> {
+        let a = Tensor::f_ones([64, 64], (Kind::Float, Device::Cpu))?;
+        let _ = a.f_matmul(&a)?;
+        Ok(())
+    })
+}
+
 fn setup_threads(cfg: &TrainConfig) {
     if let Some(n) = cfg.threads {
         tch::set_num_threads(i32::try_from(n).unwrap_or(i32::MAX));
@@ -265,7 +283,8 @@ impl Trainer {
     }
 
     /// Reopens the run in `run_dir` at its `last.safetensors` (weights, Adam's moments, the
-    /// position in the data) and cuts `log.jsonl` back to that step.
+    /// position in the data) and cuts `log.jsonl` back to that step. Temporary files that a
+    /// killed run left in `run_dir` are removed first (see [`remove_stale_temps`]).
     ///
     /// # Errors
     /// [`Error::Io`] / [`Error::Format`] for a missing or corrupt `config.json`,
@@ -273,6 +292,9 @@ impl Trainer {
     /// nothing to resume); errors of [`Dataset::open`].
     pub fn resume(run_dir: impl Into<PathBuf>) -> Result<Trainer> {
         let run_dir = run_dir.into();
+        // A run killed in the middle of a write left its temporary file; nothing else writes
+        // this folder's files, and remove_stale_temps spares those of a live process.
+        remove_stale_temps(&run_dir, |_| true)?;
         let cfg_path = run_dir.join(CONFIG_FILE);
         let bytes = fs::read(&cfg_path).map_err(|e| Error::io(&cfg_path, e))?;
         let run: RunFile = serde_json::from_slice(&bytes).map_err(|e| json_err(&cfg_path, &e))?;
@@ -422,12 +444,15 @@ impl Trainer {
         })
     }
 
-    fn step(&mut self, batch: &Batch, lr: f64) -> Result<(f64, f64, f64, f64)> {
+    fn step(&mut self, batch: &Batch, lr: f64, stop: &AtomicBool) -> Result<(f64, f64, f64, f64)> {
+        let step = self.state.step + 1;
         let (flat, n) = batch.stacked_partials()?;
         let input = self.tensor(&flat, batch.len(), n)?;
         let (flat, m) = batch.stacked_completes()?;
         let gt = self.tensor(&flat, batch.len(), m)?;
+        stall(|| format!("forward@{step}"), stop)?;
         let out = self.model.forward(&input, None)?;
+        stall(|| format!("loss@{step}"), stop)?;
         let parts = completion_loss(
             &out.coarse,
             &out.fine,
@@ -435,10 +460,12 @@ impl Trainer {
             &self.run.train.loss,
             self.state.step,
         )?;
+        stall(|| format!("backward@{step}"), stop)?;
         for (_, p) in &mut self.params {
             p.zero_grad();
         }
         parts.total.f_backward()?;
+        stall(|| format!("optimizer@{step}"), stop)?;
         self.state.step += 1;
         self.adam(lr)?;
         let total = parts.coarse + parts.alpha * parts.fine;
@@ -450,8 +477,17 @@ impl Trainer {
     /// # Errors
     /// Data, model and metric errors.
     pub fn evaluate(&self) -> Result<Option<(chamfer::Metrics, usize)>> {
+        match self.validate(&AtomicBool::new(false))? {
+            Validation::Done(m) => Ok(m),
+            Validation::Stopped => Ok(None),
+        }
+    }
+
+    /// [`Trainer::evaluate`], abandoned (with nothing to show) when `stop` is set before a
+    /// batch: a stop does not wait for a whole validation pass.
+    fn validate(&self, stop: &AtomicBool) -> Result<Validation> {
         let Some(val) = &self.val else {
-            return Ok(None);
+            return Ok(Validation::Done(None));
         };
         let c = &self.run.train;
         let loader = Loader::new(
@@ -474,6 +510,9 @@ impl Trainer {
         for batch in loader.epoch(0) {
             if count >= limit {
                 break;
+            }
+            if stop.load(Ordering::SeqCst) {
+                return Ok(Validation::Stopped);
             }
             let mut batch = batch?;
             batch.samples.truncate(limit - count);
@@ -500,10 +539,10 @@ impl Trainer {
             }
         }
         if count == 0 {
-            return Ok(None);
+            return Ok(Validation::Done(None));
         }
         let k = count as f64;
-        Ok(Some((
+        Ok(Validation::Done(Some((
             chamfer::Metrics {
                 cd_l1: l1 / k,
                 cd_l2: l2 / k,
@@ -515,12 +554,14 @@ impl Trainer {
                 n_gt: 0,
             },
             count,
-        )))
+        ))))
     }
 
     /// Writes the optimiser file, then `last.safetensors` naming it, then deletes older
     /// optimiser files.
-    fn save_last(&mut self) -> Result<()> {
+    fn save_last(&mut self, stop: &AtomicBool) -> Result<()> {
+        let step = self.state.step;
+        stall(|| format!("checkpoint@{step}"), stop)?;
         let name = format!("optim-{:010}.safetensors", self.state.step);
         let path = self.run_dir.join(&name);
         let mut tensors: Vec<(String, Tensor)> = Vec::with_capacity(2 * self.params.len());
@@ -528,12 +569,9 @@ impl Trainer {
             tensors.push((format!("m.{pname}"), m.f_to(Device::Cpu)?));
             tensors.push((format!("v.{pname}"), v.f_to(Device::Cpu)?));
         }
-        let tmp = self
-            .run_dir
-            .join(format!(".{name}.tmp-{}", std::process::id()));
-        Tensor::write_safetensors(&tensors, &tmp)
-            .map_err(|e| Error::format(&tmp, "safetensors", e.to_string()))?;
-        fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+        // Through write_atomic like every other file, so a kill in the middle leaves a
+        // temporary file that the next resume recognises and removes.
+        write_tensors(&path, &tensors, &BTreeMap::new())?;
         self.state.optimizer = name.clone();
         let state = serde_json::to_string(&self.state).map_err(|e| json_err(&path, &e))?;
         let extra = BTreeMap::from([(STATE_KEY.to_string(), state)]);
@@ -553,10 +591,14 @@ impl Trainer {
         Ok(())
     }
 
-    /// Trains until `config.epochs` epochs are done or `stop` is set (checked between steps:
-    /// the step in progress finishes, `last.safetensors` is saved, and the run returns with
-    /// [`Summary::stopped`]). Checkpoints after every epoch; validates every `eval_every`
-    /// epochs and keeps `best.safetensors`.
+    /// Trains until `config.epochs` epochs are done or `stop` is set (checked between steps
+    /// and between validation batches: the step in progress finishes, a validation in
+    /// progress is abandoned and redone on resume, `last.safetensors` is saved, and the run
+    /// returns with [`Summary::stopped`]). Checkpoints after every epoch; validates every
+    /// `eval_every` epochs and keeps `best.safetensors`.
+    ///
+    /// `stop` is only read, on this thread: whatever sets it (a Ctrl-C handler) needs no
+    /// libtorch, and nothing here runs libtorch on another thread.
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] for an empty training split; data, model, loss and I/O
@@ -609,14 +651,20 @@ impl Trainer {
             let e = self.state.epoch;
             let lr = self.run.train.lr_at(e);
             let skip = self.state.batch;
-            for (i, batch) in loader.epoch(e).enumerate().skip(skip) {
+            let mut batches = loader.epoch(e).skip(skip);
+            for i in skip..nb {
                 if stop.load(Ordering::SeqCst) {
                     summary.stopped = true;
                     break 'epochs;
                 }
+                let step = self.state.step + 1;
+                stall(|| format!("data@{step}"), stop)?;
                 let t0 = Instant::now();
+                let Some(batch) = batches.next() else {
+                    break;
+                };
                 let batch = batch?;
-                let (loss, coarse, fine, alpha) = self.step(&batch, lr)?;
+                let (loss, coarse, fine, alpha) = self.step(&batch, lr, stop)?;
                 self.state.batch = i + 1;
                 let record = StepRecord {
                     epoch: e + 1,
@@ -634,7 +682,18 @@ impl Trainer {
                 summary.last_step = Some(record);
             }
             if eval_every > 0 && (e + 1).is_multiple_of(eval_every) {
-                if let Some((m, objects)) = self.evaluate()? {
+                let step = self.state.step;
+                stall(|| format!("validation@{step}"), stop)?;
+                let done = match self.validate(stop)? {
+                    Validation::Done(done) => done,
+                    // Saved below as "every batch of epoch e done, not validated", so a
+                    // resume validates first.
+                    Validation::Stopped => {
+                        summary.stopped = true;
+                        break 'epochs;
+                    }
+                };
+                if let Some((m, objects)) = done {
                     let record = EvalRecord {
                         epoch: e + 1,
                         step: self.state.step,
@@ -668,7 +727,7 @@ impl Trainer {
             self.state.epoch += 1;
             self.state.batch = 0;
             self.state.elapsed_s = elapsed(&session);
-            self.save_last()?;
+            self.save_last(stop)?;
             progress(&Progress::Checkpoint {
                 epoch: self.state.epoch,
                 step: self.state.step,
@@ -676,7 +735,7 @@ impl Trainer {
         }
         if summary.stopped {
             self.state.elapsed_s = elapsed(&session);
-            self.save_last()?;
+            self.save_last(stop)?;
         }
         summary.epochs = self.state.epoch;
         summary.steps = self.state.step;

@@ -155,6 +155,31 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     assert_eq!(weights(&full), weights(&again));
     no_temp_files(&stopped);
 
+    // Stopped by the last step of epoch 1 (step 3): its validation is abandoned, not
+    // skipped, and done first on resume.
+    let late = tmp.path().join("late");
+    let stop = AtomicBool::new(false);
+    let s = Trainer::new(tiny_config(3), &data, &late)
+        .unwrap()
+        .run(
+            &mut |p| {
+                if let Progress::Step(r) = p {
+                    if r.step == 3 {
+                        stop.store(true, Ordering::SeqCst);
+                    }
+                }
+            },
+            &stop,
+        )
+        .unwrap();
+    assert!(s.stopped && s.last_eval.is_none());
+    assert_eq!((s.steps, s.epochs), (3, 0));
+    let mut again = Trainer::resume(&late).unwrap();
+    assert_eq!((again.state().epoch, again.state().batch), (0, 3));
+    again.run(&mut |_| {}, &never).unwrap();
+    assert_eq!(weights(&full), weights(&again));
+    no_temp_files(&late);
+
     // The logs agree line for line except for timings.
     let strip = |dir: &Path| -> Vec<serde_json::Value> {
         fs::read_to_string(dir.join(LOG_FILE))
@@ -172,6 +197,34 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     assert_eq!(reference.len(), 9 + 3);
     assert_eq!(reference, strip(&split));
     assert_eq!(reference, strip(&stopped));
+    assert_eq!(reference, strip(&late));
+}
+
+#[test]
+fn resume_removes_the_temporary_files_of_a_killed_run_only() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let run = tmp.path().join("run");
+    Trainer::new(tiny_config(1), &data, &run)
+        .unwrap()
+        .run(&mut |_| {}, &AtomicBool::new(false))
+        .unwrap();
+    // What a run killed inside two writes leaves (no process has PID 2^31 - 1), and a write
+    // of a live process (this one), which must stay.
+    let dead = [
+        ".last.safetensors.tmp-2147483647-3",
+        ".optim-0000000006.safetensors.tmp-2147483647-2",
+    ];
+    let live = format!(".best.safetensors.tmp-{}-0", std::process::id());
+    for name in dead.iter().copied().chain([live.as_str()]) {
+        fs::write(run.join(name), b"half a file").unwrap();
+    }
+    Trainer::resume(&run).unwrap();
+    for name in dead {
+        assert!(!run.join(name).exists(), "{name}");
+    }
+    assert!(run.join(&live).exists());
 }
 
 #[test]

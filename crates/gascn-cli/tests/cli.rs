@@ -161,6 +161,86 @@ fn failures_name_the_file_and_exit_1() {
 }
 
 #[test]
+fn a_missing_input_is_reported_as_missing_by_every_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let (scan, folder, mesh) = (at("no_such_scan.ply"), at("no_such_dir"), at("no_such.obj"));
+    let (weights, depth) = (at("no_such.safetensors"), at("no_such_depth.png"));
+    let good = example("006_mustard_bottle.ply")
+        .to_str()
+        .unwrap()
+        .to_string();
+    let (out, out_dir, png) = (at("out.ply"), at("outs"), at("out.png"));
+    // (command line, the missing path it must name)
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["complete", &scan, "-o", &out], &scan),
+        (vec!["complete", &scan], &scan),
+        (vec!["complete", &good, &scan, "-o", &out], &scan),
+        (vec!["complete", &scan, "--out-dir", &out_dir], &scan),
+        (
+            vec!["complete", &good, "--model", &weights, "-o", &out],
+            &weights,
+        ),
+        (vec!["eval", "--data", &folder], &folder),
+        (vec!["register", &scan, &good], &scan),
+        (vec!["register", &good, &scan], &scan),
+        (vec!["study", "registration", "--data", &folder], &folder),
+        (vec!["metrics", &scan, &good], &scan),
+        (vec!["metrics", &good, &scan], &scan),
+        (vec!["convert", &scan, &out], &scan),
+        (vec!["info", &scan], &scan),
+        (vec!["render", &scan, "-o", &png], &scan),
+        (
+            vec!["render", &good, "-o", &png, "--distance-to", &scan],
+            &scan,
+        ),
+        (
+            vec!["make-dataset", "--meshes", &folder, "--out", &out_dir],
+            &folder,
+        ),
+        (vec!["sample", &mesh, "-o", &out], &mesh),
+        (vec!["scan", &mesh, "-o", &out], &mesh),
+        (
+            vec![
+                "depth-to-cloud",
+                &depth,
+                "--intrinsics",
+                "100,100,80,60",
+                "-o",
+                &out,
+            ],
+            &depth,
+        ),
+        (vec!["model-info", "--checkpoint", &weights], &weights),
+        (vec!["plot", &folder], &folder),
+        (vec!["train", "--data", &folder, "--out", &out_dir], &folder),
+        (vec!["train", "--resume", &folder], &folder),
+        (
+            vec!["ablation", "--data", &folder, "--out", &out_dir],
+            &folder,
+        ),
+    ];
+    // Every case is run, so one report lists every command that gets it wrong.
+    let mut wrong = Vec::new();
+    for (args, missing) in cases {
+        let r = cli(&args);
+        let err = text(&r.stderr);
+        let lower = err.to_lowercase();
+        let says_missing = err.contains(missing)
+            && (lower.contains("no such file") || lower.contains("does not exist"))
+            && !lower.contains("glob");
+        if r.status.code() != Some(1) || !says_missing {
+            wrong.push(format!("{args:?} ({}): {err}", r.status));
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "must report the missing input:\n{}",
+        wrong.join("\n")
+    );
+}
+
+#[test]
 fn usage_errors_exit_2_and_help_exits_0() {
     assert_eq!(cli(&[OsStr::new("metrics")]).status.code(), Some(2));
     assert_eq!(cli(&[OsStr::new("frobnicate")]).status.code(), Some(2));

@@ -4,13 +4,12 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
-use std::time::{Duration, Instant};
 
 use gascn_core::io::{read_point_cloud, write_point_cloud};
 use gascn_core::{Point3, PointCloud};
 
 mod common;
-use common::{cli, ok_json, ok_text, spawn};
+use common::{cli, ok_json, ok_text, Held};
 
 fn json(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {
@@ -294,54 +293,62 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
     let tmp = tempfile::tempdir().unwrap();
     let input = tmp.path().join("in");
     std::fs::create_dir_all(&input).unwrap();
-    let n = 40;
+    let n = 12;
     for i in 0..n {
         let cloud = PointCloud::from_points(cap(400, 0.1, [i as f32, 0.0, 0.0]));
         write_point_cloud(input.join(format!("s{i:03}.ply")), &cloud).unwrap();
     }
     let out = tmp.path().join("out");
     let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
-    let mut child = spawn(
-        &[
-            "complete",
-            i,
-            "--out-dir",
-            o,
-            "--batch",
-            "1",
-            "--device",
-            "cpu",
-            "--threads",
-            "1",
-        ],
-        false,
-    );
-    let start = Instant::now();
-    while !out.is_dir()
-        || outputs(&out)
+    let args = [
+        "complete",
+        i,
+        "--out-dir",
+        o,
+        "--batch",
+        "1",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ];
+    // Killed inside the write of the sixth output (inputs go in sorted order, one per batch):
+    // its temporary file is complete but not renamed.
+    let held = Held::start(&args, "write:s005.ply", None);
+    held.kill();
+    let names = |dir: &Path| -> Vec<String> {
+        outputs(dir)
             .iter()
-            .filter(|p| p.extension().is_some_and(|e| e == "ply"))
-            .count()
-            < 3
-    {
-        assert!(start.elapsed() < Duration::from_secs(120), "no outputs");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let before = outputs(&out)
-        .iter()
-        .filter(|p| !p.file_name().unwrap().to_string_lossy().starts_with('.'))
-        .count();
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect()
+    };
+    let after_kill = names(&out);
+    assert_eq!(after_kill.len(), 6, "{after_kill:?}");
+    assert!(
+        after_kill[0].starts_with(".s005.ply.tmp-"),
+        "{after_kill:?}"
+    );
     // Every output present after the kill is a whole, readable cloud.
-    for p in outputs(&out) {
-        if !p.file_name().unwrap().to_string_lossy().starts_with('.') {
-            assert_eq!(read_point_cloud(&p).unwrap().len(), 4096, "{}", p.display());
-        }
+    for p in outputs(&out)
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "ply"))
+    {
+        assert_eq!(read_point_cloud(p).unwrap().len(), 4096, "{}", p.display());
     }
+    // Temporary files of a dead writer beside an output that is done, and of a live one
+    // (this test process, as if a second job were writing) beside one to do.
+    let dead = ".s001.ply.tmp-2147483647-0";
+    let live = format!(".s009.ply.tmp-{}-0", std::process::id());
+    std::fs::write(out.join(dead), b"partial").unwrap();
+    std::fs::write(out.join(&live), b"partial").unwrap();
     let v = json(&cli(&["complete", i, "--out-dir", o, "--json"]));
-    assert_eq!(v["skipped"].as_u64().unwrap() as usize, before);
-    assert_eq!(v["completed"].as_u64().unwrap() as usize, n - before);
-    let all = outputs(&out);
-    assert_eq!(all.len(), n, "no temporary files left: {all:?}");
+    assert_eq!(v["skipped"], 5);
+    assert_eq!(v["completed"], n - 5);
+    let mut expected: Vec<String> = (0..n).map(|i| format!("s{i:03}.ply")).collect();
+    expected.insert(0, live.clone());
+    assert_eq!(
+        names(&out),
+        expected,
+        "only the live writer's temporary file is left"
+    );
 }

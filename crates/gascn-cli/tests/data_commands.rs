@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use gascn_core::data::{Dataset, Loader, LoaderConfig, Split};
 
 mod common;
-use common::{cli, text};
+use common::{cli, text, Held};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -104,6 +104,94 @@ fn make_dataset_procedural_reads_back_and_resumes() {
     )
     .unwrap();
     assert_eq!(before, after);
+}
+
+/// Every file under `dir`, recursively.
+fn files_under(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("list") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+fn is_temp(p: &Path) -> bool {
+    p.file_name()
+        .expect("a file name")
+        .to_string_lossy()
+        .contains(".tmp-")
+}
+
+#[test]
+fn a_killed_make_dataset_leaves_no_temporary_file_once_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let args = [
+        os("make-dataset"),
+        os("--procedural"),
+        os("--out"),
+        out.as_os_str(),
+        os("--categories"),
+        os("bottle,jar"),
+        os("--per-category"),
+        os("3"),
+        os("--views"),
+        os("2"),
+        os("--points"),
+        os("256"),
+        os("--json"),
+    ];
+    // Killed inside the write of an object's first view: its temporary file is complete,
+    // not renamed (other objects' writes may have been in flight too).
+    let held = Held::start(&args, "write:00.pcd", None);
+    held.kill();
+    let temps: Vec<PathBuf> = files_under(&out)
+        .into_iter()
+        .filter(|p| is_temp(p))
+        .collect();
+    assert!(
+        temps.iter().any(|p| p
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with(".00.pcd.tmp-")),
+        "the kill landed inside the write: {temps:?}"
+    );
+    let again = cli(&args);
+    assert!(again.status.success(), "{}", text(&again.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(summary["failed"], serde_json::json!([]));
+    let written: u64 = summary["written"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        written + summary["skipped"].as_u64().unwrap(),
+        6,
+        "{summary}"
+    );
+    let left: Vec<PathBuf> = files_under(&out)
+        .into_iter()
+        .filter(|p| is_temp(p))
+        .collect();
+    assert_eq!(left, Vec::<PathBuf>::new());
+    let objects: usize = [Split::Train, Split::Val, Split::Test]
+        .into_iter()
+        .filter_map(|s| Dataset::open(&out, s).ok())
+        .map(|d| d.len())
+        .sum();
+    assert_eq!(objects, 6);
 }
 
 #[test]

@@ -5,7 +5,8 @@
 //! a bad input is listed with its reason and the job carries on; `--shard i/n` takes every
 //! n-th input of the sorted list, so n machines split one job without talking to each other.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -23,6 +24,13 @@ use super::{CompleteArgs, EXIT_FAILURE};
 const CLOUD_EXTENSIONS: [&str; 6] = ["ply", "pcd", "npy", "xyz", "txt", "pts"];
 
 pub(super) fn complete(a: &CompleteArgs) -> Result<std::process::ExitCode> {
+    // A missing file is a missing file, whichever mode the arguments would pick: a name
+    // without glob characters never turns into "needs --out-dir" or an empty glob.
+    for spec in a.inputs.iter().filter(|s| !is_glob(s)) {
+        if let Err(e) = std::fs::metadata(spec) {
+            return Err(gascn_core::Error::io(spec, e).into());
+        }
+    }
     let single = a.out_dir.is_none();
     if single {
         if a.inputs.len() != 1 || !Path::new(&a.inputs[0]).is_file() {
@@ -241,7 +249,7 @@ fn plan(inputs: &[String], out_dir: &Path, ext: &str) -> Result<Vec<Job>> {
                 path.to_path_buf(),
                 Path::new(path.file_name().unwrap_or_default()),
             );
-        } else if spec.contains(['*', '?', '[']) {
+        } else if is_glob(spec) {
             let mut any = false;
             for m in glob::glob(spec).with_context(|| format!("bad glob {spec:?}"))? {
                 let p = m?;
@@ -255,7 +263,7 @@ fn plan(inputs: &[String], out_dir: &Path, ext: &str) -> Result<Vec<Job>> {
                 bail!("{spec}: the glob matches no file");
             }
         } else {
-            bail!("{spec}: no such file or folder");
+            bail!("{spec}: neither a file nor a folder");
         }
     }
     // Two inputs must not write one output (a.ply and a.pcd, or same names from two globs).
@@ -274,6 +282,11 @@ fn plan(inputs: &[String], out_dir: &Path, ext: &str) -> Result<Vec<Job>> {
         .into_iter()
         .map(|(input, output)| Job { input, output })
         .collect())
+}
+
+/// Whether an input holds glob characters (`*`, `?`, `[`), so names files to look for.
+fn is_glob(spec: &str) -> bool {
+    spec.contains(['*', '?', '['])
 }
 
 fn is_cloud_file(p: &Path) -> bool {
@@ -300,19 +313,19 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
-/// Removes temporary files a killed job left beside `output` (`.NAME.tmp-PID-N`).
-fn remove_stale_temps(output: &Path) {
-    let (Some(dir), Some(name)) = (output.parent(), output.file_name()) else {
-        return;
-    };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
+/// Removes the temporary files that a killed run of this job left beside its outputs, done
+/// since or not (those of live writers stay: see [`gascn_core::io::remove_stale_temps`]).
+fn remove_stale_temps(jobs: &[Job]) -> Result<()> {
+    let mut by_dir: BTreeMap<&Path, BTreeSet<&OsStr>> = BTreeMap::new();
+    for job in jobs {
+        if let (Some(dir), Some(name)) = (job.output.parent(), job.output.file_name()) {
+            by_dir.entry(dir).or_default().insert(name);
         }
     }
+    for (dir, names) in by_dir {
+        gascn_core::io::remove_stale_temps(dir, |target| names.contains(OsStr::new(target)))?;
+    }
+    Ok(())
 }
 
 fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process::ExitCode> {
@@ -335,6 +348,7 @@ fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process
             .map(|(_, j)| j)
             .collect();
     }
+    remove_stale_temps(&jobs)?;
     let (todo, skipped): (Vec<Job>, Vec<Job>) = jobs
         .into_iter()
         .partition(|j| a.overwrite || !j.output.is_file());
@@ -365,7 +379,6 @@ fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process
                     std::fs::create_dir_all(parent)
                         .with_context(|| format!("cannot create {}", parent.display()))?;
                 }
-                remove_stale_temps(&job.output);
                 write_point_cloud_as(&job.output, &cloud, format)?;
                 Ok(())
             });

@@ -64,6 +64,9 @@ fn drawing<E: std::fmt::Display>(e: E) -> anyhow::Error {
 }
 
 fn read_run(dir: &Path) -> Result<Run> {
+    if let Err(e) = std::fs::metadata(dir) {
+        return Err(gascn_core::Error::io(dir, e).into());
+    }
     if !dir.is_dir() {
         bail!(
             "{}: not a folder (expected a run folder holding {LOG_FILE})",

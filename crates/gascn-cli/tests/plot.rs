@@ -167,7 +167,15 @@ fn missing_logs_and_empty_logs_exit_1() {
         text(&o.stderr)
     );
 
+    // A missing run folder is reported as missing (a file in its place as not a folder).
     let o = cli(&[OsStr::new("plot"), dir.path().join("nowhere").as_os_str()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o.stderr).contains("nowhere: No such file or directory"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = cli(&[OsStr::new("plot"), empty.join("log.jsonl").as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         text(&o.stderr).contains("not a folder"),

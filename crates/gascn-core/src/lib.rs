@@ -51,7 +51,7 @@ pub mod seed;
 pub mod shapes;
 pub mod train;
 
-pub use cloud::{Point3, PointCloud};
+pub use cloud::{Coords, Point3, Point3d, PointCloud};
 pub use complete::{Completer, CompleterOptions, Completion};
 pub use error::{Error, Result};
 pub use mesh::TriMesh;

@@ -15,10 +15,19 @@
 //!
 //! | format | points | normals | colours |
 //! | --- | --- | --- | --- |
-//! | PLY | float x, y, z | float nx, ny, nz | uchar red, green, blue |
-//! | PCD | F4 x y z | F4 normal_x normal_y normal_z | packed `rgb` (F4, PCL style) |
-//! | NPY | float32 `[N, 3]` | dropped | dropped |
+//! | PLY | float x, y, z (double when float64) | float nx, ny, nz | uchar red, green, blue |
+//! | PCD | F4 x y z (F8 when float64) | F4 normal_x normal_y normal_z | packed `rgb` (F4, PCL style) |
+//! | NPY | float32 `[N, 3]` (float64 when float64) | dropped | dropped |
 //! | XYZ | `x y z` | `x y z nx ny nz` | dropped |
+//!
+//! **Precision.** A cloud is *float64* when its file stores float64 coordinates: PLY
+//! `double`/`float64` x, y or z, PCD `SIZE 8 TYPE F` x, y or z, an NPY `<f8`/`>f8` array, or XYZ
+//! text with a coordinate whose float32 value prints differently (more digits than float32
+//! holds, e.g. `512345.678`). Readers then keep the exact positions in
+//! [`PointCloud::points_f64`] beside the float32 `points`, and writers store float64
+//! coordinates (double, F8, `<f8`; in text, the shortest decimal that reads back exactly) for such a cloud, so float64 in means
+//! float64 out and coordinates far from the origin (1e6 m, UTM-like) keep their digits.
+//! Normals are always float32 (unit vectors lose nothing).
 //!
 //! ```
 //! use gascn_core::io::{read_point_cloud, write_point_cloud};
@@ -37,7 +46,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::cloud::{validate, PointCloud};
+use crate::cloud::{round_points, validate, PointCloud};
 use crate::error::{Error, Result};
 
 mod lzf;
@@ -264,6 +273,28 @@ pub fn write_point_cloud_as(
 fn check_writable(cloud: &PointCloud, path: &Path) -> Result<()> {
     validate(&cloud.points, &path.display().to_string())?;
     let n = cloud.len();
+    if let Some(exact) = &cloud.points_f64 {
+        // A cloud whose `points` were moved without its `points_f64` would write the old
+        // positions: refuse rather than write a silently wrong file.
+        let stale = if exact.len() == n {
+            exact
+                .iter()
+                .zip(&cloud.points)
+                .position(|(e, p)| round_points(std::slice::from_ref(e))[0] != *p)
+        } else {
+            Some(exact.len().min(n))
+        };
+        if let Some(i) = stale {
+            return Err(Error::invalid(
+                "points_f64",
+                format!(
+                    "{} float64 positions for {n} points, disagreeing from point {i} on; \
+                     set both with PointCloud::set_points or set_points_f64",
+                    exact.len()
+                ),
+            ));
+        }
+    }
     if let Some(normals) = &cloud.normals {
         if normals.len() != n {
             return Err(Error::invalid(

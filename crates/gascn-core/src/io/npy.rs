@@ -1,4 +1,5 @@
-//! NumPy `.npy`: a float32 or float64 array of shape `[N, 3]`, C or Fortran order.
+//! NumPy `.npy`: a float32 or float64 array of shape `[N, 3]`, C or Fortran order. float64
+//! arrays are kept exact ([`PointCloud::points_f64`]) and written back as float64.
 //!
 //! `npyz` reads the header and the data, but only after a strict pre-check here: `npyz`
 //! allocates the header length the file claims (up to 4 GiB), computes the shape's product and
@@ -14,7 +15,7 @@ use std::path::Path;
 use npyz::WriterBuilder;
 
 use super::clip;
-use crate::cloud::{Point3, PointCloud};
+use crate::cloud::{Point3, Point3d, PointCloud};
 use crate::error::{Error, Result};
 
 const FORMAT: &str = "NPY";
@@ -284,19 +285,27 @@ pub(crate) fn read(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     // Everything `npyz` sizes from the header is now known to fit in the file.
     let npy_err = |e: std::io::Error| format_err(path, clip(&e.to_string(), 200));
     let file = npyz::NpyFile::new(bytes).map_err(npy_err)?;
-    let flat: Vec<f32> = if itemsize == 4 {
-        file.into_vec::<f32>().map_err(npy_err)?
-    } else {
-        // f64 → f32 rounds; values beyond f32's range become infinite and are rejected later.
-        file.into_vec::<f64>()
-            .map_err(npy_err)?
-            .into_iter()
-            .map(|v| v as f32)
-            .collect()
+    // Column-major (Fortran order) holds all x, then all y, then all z.
+    let fortran = dict.fortran_order;
+    let rows = |flat: &[f64]| -> Vec<Point3d> {
+        let n = flat.len() / 3;
+        if fortran {
+            (0..n)
+                .map(|i| [flat[i], flat[n + i], flat[2 * n + i]])
+                .collect()
+        } else {
+            flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+        }
     };
+    if itemsize == 8 {
+        // float64 stays float64 (`points_f64`); `points` gets the rounded copy. Values beyond
+        // f32's range round to infinity there and are rejected by the caller's validation.
+        let flat = file.into_vec::<f64>().map_err(npy_err)?;
+        return Ok(PointCloud::from_points_f64(rows(&flat)));
+    }
+    let flat = file.into_vec::<f32>().map_err(npy_err)?;
     let n = flat.len() / 3;
-    let points: Vec<Point3> = if dict.fortran_order {
-        // Column-major: all x, then all y, then all z.
+    let points: Vec<Point3> = if fortran {
         (0..n)
             .map(|i| [flat[i], flat[n + i], flat[2 * n + i]])
             .collect()
@@ -306,12 +315,24 @@ pub(crate) fn read(bytes: &[u8], path: &Path) -> Result<PointCloud> {
     Ok(PointCloud::from_points(points))
 }
 
-/// Writes the points (already validated by the caller) as float32 `[N, 3]`, C order.
+/// Writes the points (already validated by the caller) as `[N, 3]`, C order: float64 when the
+/// cloud has `points_f64`, else float32.
 pub(crate) fn write(w: &mut impl Write, cloud: &PointCloud, path: &Path) -> Result<()> {
     let io = |e| Error::io(path, e);
-    let mut writer = npyz::WriteOptions::new()
+    let shape = [cloud.len() as u64, 3];
+    if let Some(exact) = &cloud.points_f64 {
+        let mut writer = npyz::WriteOptions::<f64>::new()
+            .default_dtype()
+            .shape(&shape)
+            .writer(w)
+            .begin_nd()
+            .map_err(io)?;
+        writer.extend(exact.iter().flatten().copied()).map_err(io)?;
+        return writer.finish().map_err(io);
+    }
+    let mut writer = npyz::WriteOptions::<f32>::new()
         .default_dtype()
-        .shape(&[cloud.len() as u64, 3])
+        .shape(&shape)
         .writer(w)
         .begin_nd()
         .map_err(io)?;

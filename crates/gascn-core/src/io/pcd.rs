@@ -5,8 +5,8 @@
 //! when present; any other field is skipped by its `SIZE` × `COUNT`. `VIEWPOINT` is parsed but,
 //! as in PCL and Open3D, not applied: points stay in the file's frame.
 //!
-//! Written files have PCN's header layout (`# .PCD v0.7` comment, `VERSION 0.7`, `F 4` fields,
-//! `WIDTH n`, `HEIGHT 1`, identity `VIEWPOINT`, `POINTS n`); colours go in PCL's packed-float
+//! Written files have PCN's header layout (`# .PCD v0.7` comment, `VERSION 0.7`, `F 4` fields
+//! (x y z `F 8` for a float64 cloud, see [`PointCloud::points_f64`]), `WIDTH n`, `HEIGHT 1`, identity `VIEWPOINT`, `POINTS n`); colours go in PCL's packed-float
 //! `rgb` field (`0x00RRGGBB` reinterpreted), written as that integer in ASCII as PCL does.
 
 use std::io::Write;
@@ -367,6 +367,13 @@ impl Layout {
     }
 }
 
+impl Layout {
+    /// Whether x, y or z is stored as `F 8`: the cloud is then float64.
+    fn double(&self, fields: &[Field]) -> bool {
+        self.xyz.iter().any(|&i| fields[i].ty == Scalar::F64)
+    }
+}
+
 /// `0x00RRGGBB` (or `0xAARRGGBB`) → `[r, g, b]`.
 fn unpack_rgb(bits: u32) -> [u8; 3] {
     [(bits >> 16) as u8, (bits >> 8) as u8, bits as u8]
@@ -471,10 +478,14 @@ fn read_records(data: &[u8], header: &Header, layout: &Layout, field_major: bool
         f.ty.decode(&data[s..s + f.ty.size()], false)
     };
     let mut sink = PointCloud::with_capacity(n, layout.normals.is_some(), layout.rgb.is_some());
+    let mut exact = layout.double(&header.fields).then(|| Vec::with_capacity(n));
     for i in 0..n {
         let [x, y, z] = layout.xyz;
-        sink.points
-            .push([value(x, i) as f32, value(y, i) as f32, value(z, i) as f32]);
+        let p = [value(x, i), value(y, i), value(z, i)];
+        if let Some(e) = &mut exact {
+            e.push(p);
+        }
+        sink.points.push(p.map(|c| c as f32));
         if let (Some(out), Some([a, b, c])) = (&mut sink.normals, layout.normals) {
             out.push([value(a, i) as f32, value(b, i) as f32, value(c, i) as f32]);
         }
@@ -483,6 +494,7 @@ fn read_records(data: &[u8], header: &Header, layout: &Layout, field_major: bool
             out.push(unpack_rgb(rgb_bits(&data[s..s + 4])));
         }
     }
+    sink.points_f64 = exact;
     sink
 }
 
@@ -509,6 +521,9 @@ fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Res
         layout.normals.is_some(),
         layout.rgb.is_some(),
     );
+    let mut exact = layout
+        .double(&header.fields)
+        .then(|| Vec::with_capacity(header.points));
     let mut rest = data;
     let mut line_no = 0usize; // within the data
     let mut toks: Vec<&str> = Vec::with_capacity(tokens.min(1024));
@@ -557,8 +572,11 @@ fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Res
             })
         };
         let [x, y, z] = layout.xyz;
-        sink.points
-            .push([value(x)? as f32, value(y)? as f32, value(z)? as f32]);
+        let p = [value(x)?, value(y)?, value(z)?];
+        if let Some(e) = &mut exact {
+            e.push(p);
+        }
+        sink.points.push(p.map(|c| c as f32));
         if let (Some(out), Some([a, b, c])) = (&mut sink.normals, layout.normals) {
             out.push([value(a)? as f32, value(b)? as f32, value(c)? as f32]);
         }
@@ -586,6 +604,7 @@ fn read_ascii(data: &[u8], header: &Header, layout: &Layout, path: &Path) -> Res
             ),
         ));
     }
+    sink.points_f64 = exact;
     Ok(sink)
 }
 
@@ -601,7 +620,8 @@ fn split_nonblank(mut rest: &[u8]) -> Option<&[u8]> {
     None
 }
 
-/// Writes `cloud` (already validated by the caller) as a PCN-style PCD file.
+/// Writes `cloud` (already validated by the caller) as a PCN-style PCD file; x y z are `F 8`
+/// when the cloud has float64 positions, every other field `F 4`.
 pub(crate) fn write(
     w: &mut impl Write,
     cloud: &PointCloud,
@@ -618,6 +638,10 @@ pub(crate) fn write(
         fields.push("rgb");
     }
     let k = fields.len();
+    let exact = cloud.points_f64.as_deref();
+    // Bytes of field `f`.
+    let size = |f: usize| if f < 3 && exact.is_some() { 8 } else { 4 };
+    let sizes: Vec<String> = (0..k).map(|f| size(f).to_string()).collect();
     let repeat = |s: &str| vec![s; k].join(" ");
     let data = match encoding {
         PcdEncoding::Ascii => "ascii",
@@ -629,18 +653,19 @@ pub(crate) fn write(
         "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS {}\nSIZE {}\nTYPE {}\nCOUNT {}\n\
          WIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA {data}\n",
         fields.join(" "),
-        repeat("4"),
+        sizes.join(" "),
         repeat("F"),
         repeat("1"),
     )
     .map_err(io)?;
 
-    // Field `f` of point `i`, as the 4 bytes stored.
-    let word = |f: usize, i: usize| -> [u8; 4] {
-        match (f, &cloud.normals) {
-            (0..3, _) => cloud.points[i][f].to_le_bytes(),
-            (3..6, Some(nr)) => nr[i][f - 3].to_le_bytes(),
-            _ => packed_rgb(cloud.colors.as_ref().map_or([0; 3], |c| c[i])).to_le_bytes(),
+    // Field `f` of point `i`, as stored.
+    let value = |f: usize, i: usize| -> Value {
+        match (f, &cloud.normals, exact) {
+            (0..3, _, Some(e)) => Value::F64(e[i][f]),
+            (0..3, _, None) => Value::F32(cloud.points[i][f]),
+            (3..6, Some(nr), _) => Value::F32(nr[i][f - 3]),
+            _ => Value::Rgb(packed_rgb(cloud.colors.as_ref().map_or([0; 3], |c| c[i]))),
         }
     };
     match encoding {
@@ -648,15 +673,15 @@ pub(crate) fn write(
             let mut line = String::new();
             for i in 0..n {
                 line.clear();
-                for (f, name) in fields.iter().enumerate() {
+                for f in 0..k {
                     if f > 0 {
                         line.push(' ');
                     }
-                    let bytes = word(f, i);
-                    if *name == "rgb" {
-                        line.push_str(&u32::from_le_bytes(bytes).to_string());
-                    } else {
-                        line.push_str(&f32::from_le_bytes(bytes).to_string());
+                    match value(f, i) {
+                        Value::F64(v) => line.push_str(&v.to_string()),
+                        Value::F32(v) => line.push_str(&v.to_string()),
+                        // PCL writes a packed colour as its integer bits.
+                        Value::Rgb(bits) => line.push_str(&bits.to_string()),
                     }
                 }
                 line.push('\n');
@@ -664,20 +689,21 @@ pub(crate) fn write(
             }
         }
         PcdEncoding::Binary => {
-            let mut record = Vec::with_capacity(4 * k);
+            let mut record = Vec::with_capacity(8 * k);
             for i in 0..n {
                 record.clear();
                 for f in 0..k {
-                    record.extend_from_slice(&word(f, i));
+                    value(f, i).extend_le(&mut record);
                 }
                 w.write_all(&record).map_err(io)?;
             }
         }
         PcdEncoding::BinaryCompressed => {
-            let mut raw = Vec::with_capacity(4 * k * n);
+            let record: usize = (0..k).map(size).sum();
+            let mut raw = Vec::with_capacity(record * n);
             for f in 0..k {
                 for i in 0..n {
-                    raw.extend_from_slice(&word(f, i));
+                    value(f, i).extend_le(&mut raw);
                 }
             }
             let packed = lzf::compress(&raw);
@@ -696,6 +722,24 @@ pub(crate) fn write(
         }
     }
     Ok(())
+}
+
+/// One stored value of a written PCD file.
+enum Value {
+    F64(f64),
+    F32(f32),
+    /// A packed colour (`F 4` holding the bits of `0x00RRGGBB`).
+    Rgb(u32),
+}
+
+impl Value {
+    fn extend_le(&self, out: &mut Vec<u8>) {
+        match self {
+            Value::F64(v) => out.extend_from_slice(&v.to_le_bytes()),
+            Value::F32(v) => out.extend_from_slice(&v.to_le_bytes()),
+            Value::Rgb(bits) => out.extend_from_slice(&bits.to_le_bytes()),
+        }
+    }
 }
 
 /// `[r, g, b]` → PCL's packed `0x00RRGGBB`.

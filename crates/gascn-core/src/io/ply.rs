@@ -24,7 +24,7 @@ use ply_rs::writer::Writer;
 
 use super::scalar::Scalar;
 use super::{clip, show_line, split_line, PlyEncoding};
-use crate::cloud::{Point3, PointCloud};
+use crate::cloud::{Point3, Point3d, PointCloud};
 use crate::error::{Error, Result};
 
 const FORMAT: &str = "PLY";
@@ -377,18 +377,25 @@ fn color_channel(v: f64, ty: Scalar) -> u8 {
 struct Sink {
     cloud: PointCloud,
     color_types: [Scalar; 3],
+    /// The exact positions, when x, y or z is stored as `double`.
+    exact: Option<Vec<Point3d>>,
 }
 
 impl Sink {
     fn new(layout: &Layout, capacity: usize) -> Sink {
         let ty = |r: usize| layout.slots[r].map_or(Scalar::U8, |(_, t)| t);
+        let double = (0..3).any(|r| ty(r) == Scalar::F64);
         Sink {
             cloud: PointCloud::with_capacity(capacity, layout.normals, layout.colors),
             color_types: [ty(6), ty(7), ty(8)],
+            exact: double.then(|| Vec::with_capacity(capacity)),
         }
     }
 
     fn push(&mut self, v: &[f64; 9]) {
+        if let Some(exact) = &mut self.exact {
+            exact.push([v[0], v[1], v[2]]);
+        }
         self.cloud
             .points
             .push([v[0] as f32, v[1] as f32, v[2] as f32]);
@@ -405,7 +412,8 @@ impl Sink {
         }
     }
 
-    fn finish(self) -> PointCloud {
+    fn finish(mut self) -> PointCloud {
+        self.cloud.points_f64 = self.exact;
         self.cloud
     }
 }
@@ -648,6 +656,8 @@ fn read_ascii(
 /// One vertex as the `ply-rs` writer asks for it.
 struct OutVertex {
     p: Point3,
+    /// The float64 position, written as `double` x, y, z when the cloud has one.
+    exact: Point3d,
     n: Point3,
     c: [u8; 3],
 }
@@ -656,9 +666,19 @@ impl PropertyAccess for OutVertex {
     fn new() -> Self {
         OutVertex {
             p: [0.0; 3],
+            exact: [0.0; 3],
             n: [0.0; 3],
             c: [0; 3],
         }
+    }
+
+    fn get_double(&self, name: &String) -> Option<f64> {
+        Some(match name.as_str() {
+            "x" => self.exact[0],
+            "y" => self.exact[1],
+            "z" => self.exact[2],
+            _ => return None,
+        })
     }
 
     fn get_float(&self, name: &String) -> Option<f32> {
@@ -698,8 +718,13 @@ pub(crate) fn write(
             .properties
             .add(PropertyDef::new(name.to_owned(), PropertyType::Scalar(ty)));
     };
+    let position = if cloud.points_f64.is_some() {
+        ScalarType::Double
+    } else {
+        ScalarType::Float
+    };
     for name in ["x", "y", "z"] {
-        add(name, ScalarType::Float);
+        add(name, position.clone());
     }
     if cloud.normals.is_some() {
         for name in ["nx", "ny", "nz"] {
@@ -727,6 +752,7 @@ pub(crate) fn write(
     for (i, &p) in cloud.points.iter().enumerate() {
         let v = OutVertex {
             p,
+            exact: cloud.points_f64.as_ref().map_or([0.0; 3], |e| e[i]),
             n: cloud.normals.as_ref().map_or([0.0; 3], |n| n[i]),
             c: cloud.colors.as_ref().map_or([0; 3], |c| c[i]),
         };

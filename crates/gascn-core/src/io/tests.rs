@@ -3,7 +3,7 @@ use std::path::{Path, PathBuf};
 use proptest::prelude::*;
 
 use super::*;
-use crate::cloud::Point3;
+use crate::cloud::{Point3, Point3d};
 
 const ALL_FORMATS: [Format; 8] = [
     Format::Ply(PlyEncoding::Ascii),
@@ -704,6 +704,7 @@ fn arb_cloud() -> impl Strategy<Value = PointCloud> {
         })
         .prop_map(|(points, nr, c, has_n, has_c)| PointCloud {
             points,
+            points_f64: None,
             normals: has_n.then_some(nr),
             colors: has_c.then_some(c),
         })
@@ -724,4 +725,128 @@ proptest! {
         prop_assert_eq!(bits(&back), bits(&want));
         prop_assert_eq!(back, want);
     }
+}
+
+// ------------------------------------------------------------ float64 coordinates
+
+/// A cloud around `offset` (UTM-like coordinates) with sub-millimetre detail float32 loses.
+fn far_cloud(n: usize, offset: f64) -> PointCloud {
+    let exact: Vec<Point3d> = (0..n)
+        .map(|i| {
+            let t = i as f64;
+            [
+                offset + 0.123_456_789 * t,
+                -offset + (t * 0.37).sin() * 1e-3,
+                0.5 * offset + 1e-4 / (t + 1.0),
+            ]
+        })
+        .collect();
+    PointCloud::from_points_f64(exact)
+}
+
+#[test]
+fn float64_clouds_round_trip_exactly_in_every_format() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for offset in [1e6, 1e7] {
+        for format in ALL_FORMATS {
+            for normals in [false, true] {
+                let mut cloud = far_cloud(29, offset);
+                if normals {
+                    cloud.normals = Some(vec![[0.0, 0.6, -0.8]; 29]);
+                }
+                let path = dir.path().join(format!(
+                    "f64-{offset}-{}-{normals}.{}",
+                    format.name(),
+                    ext(format)
+                ));
+                write_point_cloud_as(&path, &cloud, format).expect("write");
+                let back = read_point_cloud(&path).expect("read back");
+                // Every digit survives: float32 would have moved points by up to 0.03 (1e6)
+                // or 0.5 (1e7).
+                assert_eq!(
+                    back.points_f64,
+                    cloud.points_f64,
+                    "{} at {offset}",
+                    format.name()
+                );
+                assert_eq!(back, kept(&cloud, format), "{} at {offset}", format.name());
+            }
+        }
+    }
+}
+
+#[test]
+fn float64_is_what_the_file_declares() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let far = far_cloud(4, 1e6);
+    let ply = dir.path().join("a.ply");
+    write_point_cloud_as(&ply, &far, Format::Ply(PlyEncoding::Ascii)).expect("write");
+    let text = String::from_utf8_lossy(&bytes_of(&ply)).into_owned();
+    assert!(
+        text.contains("property double x\n") && text.contains("property double z\n"),
+        "{text}"
+    );
+    let pcd = dir.path().join("a.pcd");
+    write_point_cloud_as(&pcd, &far, Format::Pcd(PcdEncoding::Ascii)).expect("write");
+    let text = String::from_utf8_lossy(&bytes_of(&pcd)).into_owned();
+    assert!(text.contains("\nSIZE 8 8 8\nTYPE F F F\n"), "{text}");
+    let npy = dir.path().join("a.npy");
+    write_point_cloud(&npy, &far).expect("write");
+    assert!(String::from_utf8_lossy(&bytes_of(&npy)).contains("'descr': '<f8'"));
+
+    // float32 files stay float32, whatever their magnitude.
+    let near = sample_cloud(5, false, false);
+    for format in ALL_FORMATS {
+        let path = dir.path().join(format!("near.{}", ext(format)));
+        write_point_cloud_as(&path, &near, format).expect("write");
+        let back = read_point_cloud(&path).expect("read");
+        assert!(!back.is_f64(), "{}", format.name());
+    }
+
+    // A declared double is float64 even when its values would fit float32.
+    let bytes = ply_ascii(
+        "property double x\nproperty double y\nproperty double z\n",
+        1,
+        "1.5 -2 3\n",
+        "",
+    );
+    let c = read_as(&bytes, Format::Ply(PlyEncoding::Ascii)).expect("ply");
+    assert_eq!(c.points_f64, Some(vec![[1.5, -2.0, 3.0]]));
+    let c = read_as(&npy_bytes("<f8", false, "(1, 3)", &[0u8; 24]), Format::Npy).expect("npy");
+    assert!(c.is_f64());
+}
+
+#[test]
+fn xyz_text_is_float64_when_float32_would_lose_digits() {
+    let read = |text: &str| read_as(text.as_bytes(), Format::Xyz).expect("xyz");
+    // Survey coordinates: 512345.678 is float32 512345.6875.
+    let c = read("512345.678 4123456.789 123.456\n512345.679 4123456.790 123.457\n");
+    assert_eq!(
+        c.points_f64,
+        Some(vec![
+            [512_345.678, 4_123_456.789, 123.456],
+            [512_345.679, 4_123_456.79, 123.457]
+        ])
+    );
+    assert_eq!(c.points[0][0], 512_345.687_5_f32);
+    // Values as float32 prints them (gascn's own XYZ, shortest round-trip) stay float32.
+    assert!(!read("0.1 0.33333334 1e-3\n16777216 -0 3.4028235e38\n").is_f64());
+}
+
+#[test]
+fn a_cloud_whose_points_moved_without_points_f64_is_not_written() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut cloud = far_cloud(6, 1e6);
+    for p in &mut cloud.points {
+        p[0] += 1.0;
+    }
+    let path = dir.path().join("stale.ply");
+    let err = write_point_cloud(&path, &cloud).expect_err("stale points_f64");
+    assert!(err.to_string().contains("points_f64"), "{err}");
+    assert!(!path.exists());
+    // Moving them through the setters keeps the two in step.
+    let moved: Vec<Point3> = cloud.points.clone();
+    cloud.set_points(moved);
+    write_point_cloud(&path, &cloud).expect("write");
+    assert!(!read_point_cloud(&path).expect("read").is_f64());
 }

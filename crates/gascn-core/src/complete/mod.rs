@@ -12,6 +12,13 @@
 //! 5. Everything is mapped back: points by the inverse similarity and rotation, normals by the
 //!    rotation, σ by the scale (so σ is in the scan's units).
 //!
+//! **Precision.** Steps 1, 2 and 5 compute in float64; only the cloud in the model's frame
+//! (centred, unit size) is float32. Give float64 positions ([`Completer::complete_f64`],
+//! [`Coords::F64`], or a [`PointCloud`](crate::PointCloud) read from a float64 file through
+//! [`PointCloud::coords`](crate::PointCloud::coords)) and the [`Completion`] carries float64
+//! positions too (`fine_f64`, `coarse_f64`): a scan around 1e6 m (UTM-like) comes back with
+//! the model's own precision (about 1e-7 of the object's size), not float32's 0.0625 steps.
+//!
 //! A [`Completer`] is `Send + Sync`. Calls from several threads are serialised on its one
 //! model: libtorch already spreads each forward over all intra-op threads, so running two at
 //! once on one CPU would only make both slower. For throughput, give many clouds to
@@ -25,7 +32,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tch::{nn, Device, Kind, Tensor};
 
-use crate::cloud::{validate, Point3};
+use crate::cloud::{round_points, validate, validate_f64, Coords, Point3, Point3d};
 use crate::data::loader::resample;
 use crate::data::Normalization;
 use crate::error::{Error, Result};
@@ -77,6 +84,10 @@ pub struct Completion {
     pub coarse: Vec<Point3>,
     /// `P_f`, the dense completed cloud `[M·g², 3]`.
     pub fine: Vec<Point3>,
+    /// `P_c` in float64 `[M, 3]`, when the input was float64 (`coarse` is it rounded).
+    pub coarse_f64: Option<Vec<Point3d>>,
+    /// `P_f` in float64 `[M·g², 3]`, when the input was float64 (`fine` is it rounded).
+    pub fine_f64: Option<Vec<Point3d>>,
     /// Unit normal of each fine point `[M·g², 3]`: the learned normal of the coarse point whose
     /// grid patch the point grew from (Eq. 10). `None` for the folding decoder, which has none.
     pub normals: Option<Vec<Point3>>,
@@ -216,6 +227,24 @@ impl Completer {
     /// [`Error::EmptyCloud`], [`Error::NonFinite`] or [`Error::InvalidArgument`] (too few
     /// points, all points coincide) for unusable input; [`Error::Torch`] from libtorch.
     pub fn complete(&self, points: &[Point3]) -> Result<Completion> {
+        self.complete_coords(Coords::F32(points))
+    }
+
+    /// [`Completer::complete`] of float64 positions: the maps into the model's frame and back
+    /// run in float64, and the [`Completion`] has `fine_f64` and `coarse_f64`.
+    ///
+    /// # Errors
+    /// As [`Completer::complete`].
+    pub fn complete_f64(&self, points: &[Point3d]) -> Result<Completion> {
+        self.complete_coords(Coords::F64(points))
+    }
+
+    /// [`Completer::complete`] of float32 or float64 positions (float64 ones give a float64
+    /// [`Completion`] too), e.g. `completer.complete_coords(cloud.coords())`.
+    ///
+    /// # Errors
+    /// As [`Completer::complete`].
+    pub fn complete_coords(&self, points: Coords<'_>) -> Result<Completion> {
         let prepared = self.prepare_cloud(points)?;
         let mut out = self.run(std::slice::from_ref(&prepared))?;
         Ok(out.remove(0))
@@ -225,11 +254,18 @@ impl Completer {
     /// pass. Each cloud gets its own result, so one unusable cloud does not fail the others;
     /// results are in input order and equal what [`Completer::complete`] gives each cloud.
     pub fn complete_batch(&self, clouds: &[&[Point3]]) -> Vec<Result<Completion>> {
+        let coords: Vec<Coords<'_>> = clouds.iter().map(|c| Coords::F32(c)).collect();
+        self.complete_batch_coords(&coords)
+    }
+
+    /// [`Completer::complete_batch`] of clouds of either precision (each result as
+    /// [`Completer::complete_coords`] gives it).
+    pub fn complete_batch_coords(&self, clouds: &[Coords<'_>]) -> Vec<Result<Completion>> {
         let mut results: Vec<Option<Result<Completion>>> =
             (0..clouds.len()).map(|_| None).collect();
         let mut ready: Vec<(usize, Prepared)> = Vec::new();
         for (i, c) in clouds.iter().enumerate() {
-            match self.prepare_cloud(c) {
+            match self.prepare_cloud(*c) {
                 Ok(p) => ready.push((i, p)),
                 Err(e) => results[i] = Some(Err(e)),
             }
@@ -256,9 +292,12 @@ impl Completer {
             .collect()
     }
 
-    /// Steps 1–3 of the module docs.
-    fn prepare_cloud(&self, points: &[Point3]) -> Result<Prepared> {
-        validate(points, "points")?;
+    /// Steps 1–3 of the module docs, in float64 until the cloud is in the model's frame.
+    fn prepare_cloud(&self, points: Coords<'_>) -> Result<Prepared> {
+        match points {
+            Coords::F32(p) => validate(p, "points")?,
+            Coords::F64(p) => validate_f64(p, "points")?,
+        }
         let min = self.min_points();
         if points.len() < min {
             return Err(Error::invalid(
@@ -274,12 +313,14 @@ impl Completer {
             None => None,
             Some(up) => Some(up_rotation(up)?),
         };
-        let mut local: Vec<Point3> = match &rotation {
-            None => points.to_vec(),
-            Some(r) => points.iter().map(|p| rotate(r, *p)).collect(),
-        };
-        let norm = Normalization::from_partial(&local)?;
-        norm.apply_all(&mut local);
+        let mut exact = points.to_f64();
+        if let Some(r) = &rotation {
+            for p in &mut exact {
+                *p = rotate(r, *p);
+            }
+        }
+        let norm = Normalization::from_partial_f64(&exact)?;
+        let mut local: Vec<Point3> = exact.iter().map(|&p| norm.apply_f64(p)).collect();
         if let Some(n) = self.options.input_points {
             // Seeded by the options only, so one cloud always gives one answer.
             let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
@@ -290,6 +331,7 @@ impl Completer {
             norm,
             rotation,
             input_points: points.len(),
+            f64_output: points.is_f64(),
         })
     }
 
@@ -328,8 +370,9 @@ impl Completer {
         let per_patch = f / m;
         let mut done = Vec::with_capacity(b);
         for (i, c) in clouds.iter().enumerate() {
+            // Back into the scan's frame in float64: the centre may be far from the origin.
             let back = |p: Point3| {
-                let q = c.norm.invert(p);
+                let q = c.norm.invert_f64(p);
                 match &c.rotation {
                     None => q,
                     Some(r) => rotate_inverse(r, q),
@@ -337,13 +380,13 @@ impl Completer {
             };
             let turn = |v: Point3| match &c.rotation {
                 None => v,
-                Some(r) => rotate_inverse(r, v),
+                Some(r) => rotate_inverse(r, v.map(f64::from)).map(|x| x as f32),
             };
-            let coarse_i: Vec<Point3> = coarse[i * m..(i + 1) * m]
+            let coarse_i: Vec<Point3d> = coarse[i * m..(i + 1) * m]
                 .iter()
                 .map(|&p| back(p))
                 .collect();
-            let fine_i: Vec<Point3> = fine[i * f..(i + 1) * f].iter().map(|&p| back(p)).collect();
+            let fine_i: Vec<Point3d> = fine[i * f..(i + 1) * f].iter().map(|&p| back(p)).collect();
             let coarse_normals = normals.as_ref().map(|nv| {
                 nv[i * m..(i + 1) * m]
                     .iter()
@@ -358,12 +401,14 @@ impl Completer {
             let sigma_i = sigma.as_ref().map(|s| {
                 s[i * m..(i + 1) * m]
                     .iter()
-                    .map(|v| v * c.norm.scale)
+                    .map(|&v| (f64::from(v) * c.norm.scale) as f32)
                     .collect()
             });
             done.push(Completion {
-                coarse: coarse_i,
-                fine: fine_i,
+                coarse: round_points(&coarse_i),
+                fine: round_points(&fine_i),
+                coarse_f64: c.f64_output.then_some(coarse_i),
+                fine_f64: c.f64_output.then_some(fine_i),
                 normals: fine_normals,
                 coarse_normals,
                 sigma: sigma_i,
@@ -379,8 +424,10 @@ impl Completer {
 struct Prepared {
     points: Vec<Point3>,
     norm: Normalization,
-    rotation: Option<Rotation3<f32>>,
+    rotation: Option<Rotation3<f64>>,
     input_points: usize,
+    /// The input was float64: the completion gets float64 positions too.
+    f64_output: bool,
 }
 
 fn prepare(options: &CompleterOptions) -> Result<Device> {
@@ -399,9 +446,10 @@ fn prepare(options: &CompleterOptions) -> Result<Device> {
     crate::device::parse_device(&options.device)
 }
 
-/// The rotation taking `up` onto +z.
-fn up_rotation(up: [f32; 3]) -> Result<Rotation3<f32>> {
-    let v = Vector3::from(up);
+/// The rotation taking `up` onto +z (float64: it turns positions that may be far from the
+/// origin).
+fn up_rotation(up: [f32; 3]) -> Result<Rotation3<f64>> {
+    let v = Vector3::from(up.map(f64::from));
     let len = v.norm();
     if !(len.is_finite() && len > 1e-12) {
         return Err(Error::invalid(
@@ -412,16 +460,16 @@ fn up_rotation(up: [f32; 3]) -> Result<Rotation3<f32>> {
     let z = Vector3::z();
     Ok(Rotation3::rotation_between(&v, &z).unwrap_or_else(|| {
         // Antiparallel: half a turn about x.
-        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::x()), std::f32::consts::PI)
+        Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::x()), std::f64::consts::PI)
     }))
 }
 
-fn rotate(r: &Rotation3<f32>, p: Point3) -> Point3 {
+fn rotate(r: &Rotation3<f64>, p: Point3d) -> Point3d {
     let q = r * Vector3::from(p);
     [q.x, q.y, q.z]
 }
 
-fn rotate_inverse(r: &Rotation3<f32>, p: Point3) -> Point3 {
+fn rotate_inverse(r: &Rotation3<f64>, p: Point3d) -> Point3d {
     let q = r.inverse_transform_vector(&Vector3::from(p));
     [q.x, q.y, q.z]
 }

@@ -232,3 +232,81 @@ fn the_default_model_loads_and_completes() {
     );
     assert!((mean[2] - 0.8).abs() < 0.08, "{mean:?}");
 }
+
+/// The float64 cloud `p + offset`.
+fn shifted(points: &[Point3], offset: Point3d) -> Vec<Point3d> {
+    points
+        .iter()
+        .map(|p| [0, 1, 2].map(|d| f64::from(p[d]) + offset[d]))
+        .collect()
+}
+
+#[test]
+fn far_from_the_origin_float64_keeps_full_precision() {
+    // A scan at UTM-like coordinates completes to the same shape as at the origin, moved by
+    // the offset: the centre is subtracted (and added back) in float64. In float32 the points
+    // would sit on a 0.0625 grid at 1e6 and a 1.0 grid at 1e7.
+    for up in [None, Some([0.1, -1.0, 0.2])] {
+        let (_d, c) = tiny_completer(CompleterOptions { up, ..cpu() });
+        let base = cap(400, 0.05, [0.01, -0.02, 0.03]);
+        let at_origin = c.complete(&base).unwrap();
+        for offset in [[1e6, -2e6, 3e5], [1e7, 1e7, -1e7]] {
+            let far = shifted(&base, offset);
+            let out = c.complete_f64(&far).unwrap();
+            let fine = out.fine_f64.as_ref().expect("float64 in, float64 out");
+            let coarse = out.coarse_f64.as_ref().expect("float64 coarse");
+            let worst = |got: &[Point3d], want: &[Point3]| {
+                got.iter()
+                    .zip(want)
+                    .flat_map(|(g, w)| {
+                        (0..3).map(move |d| (g[d] - offset[d] - f64::from(w[d])).abs())
+                    })
+                    .fold(0.0, f64::max)
+            };
+            // The object is 0.1 across; float32 arithmetic here is good to ~1e-8 of that.
+            assert!(
+                worst(fine, &at_origin.fine) < 1e-6,
+                "fine {} at {offset:?}",
+                worst(fine, &at_origin.fine)
+            );
+            assert!(
+                worst(coarse, &at_origin.coarse) < 1e-6,
+                "coarse at {offset:?}"
+            );
+            assert_eq!(out.fine, round_points(fine));
+            // Normals are float32 unit vectors either way (with `up`, the rotated offset
+            // may flip a last bit of the network's input).
+            let (n_far, n_here) = (out.normals.unwrap(), at_origin.normals.clone().unwrap());
+            assert!(max_dist(&n_far, &n_here) < 1e-4);
+            assert_eq!(
+                out.sigma.as_ref().map(Vec::len),
+                at_origin.sigma.as_ref().map(Vec::len)
+            );
+        }
+    }
+}
+
+#[test]
+fn float32_input_gives_a_float32_completion_and_batches_mix() {
+    let (_d, c) = tiny_completer(cpu());
+    let base = cap(300, 0.05, [0.0; 3]);
+    let single = c.complete(&base).unwrap();
+    assert!(single.fine_f64.is_none() && single.coarse_f64.is_none());
+    let far = shifted(&base, [1e6, 0.0, 0.0]);
+    let mixed = c.complete_batch_coords(&[Coords::F32(&base), Coords::F64(&far)]);
+    let (a, b) = (mixed[0].as_ref().unwrap(), mixed[1].as_ref().unwrap());
+    assert!(a.fine_f64.is_none() && b.fine_f64.is_some());
+    // Equal up to the rounding of the batched arithmetic.
+    assert!(max_dist(&a.fine, &single.fine) < 1e-5);
+    let far_single = c.complete_f64(&far).unwrap();
+    let (x, y) = (
+        b.fine_f64.as_ref().unwrap(),
+        far_single.fine_f64.as_ref().unwrap(),
+    );
+    let worst = x
+        .iter()
+        .zip(y)
+        .flat_map(|(p, q)| (0..3).map(move |d| (p[d] - q[d]).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "{worst}");
+}

@@ -16,7 +16,7 @@
 //! Rotation is never normalised: the up axis ([`UpAxis`]) is assumed known (gravity from the
 //! robot, or the dataset's convention), and augmentation rotates about it.
 
-use crate::cloud::{bounds, validate, Point3};
+use crate::cloud::{bounds, validate, validate_f64, Point3, Point3d};
 use crate::error::{Error, Result};
 
 /// How a sample's frame is chosen; see the module documentation.
@@ -114,13 +114,16 @@ impl UpAxis {
 /// A similarity without rotation: `normalized = (p − center) / scale`.
 ///
 /// `center` is in the source units (metres for scans); `scale` is in source units per
-/// normalized unit and always positive and finite.
+/// normalized unit and always positive and finite. Both are float64, and every map computes in
+/// float64 before rounding to float32, so a cloud far from the origin (UTM-like coordinates
+/// around 1e6 m, where float32 steps by 0.0625) keeps its digits when its positions are float64
+/// ([`Normalization::from_partial_f64`], [`Normalization::invert_f64`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Normalization {
     /// Source-frame point that maps to the origin, `[3]`.
-    pub center: Point3,
+    pub center: Point3d,
     /// Source length that maps to 1.
-    pub scale: f32,
+    pub scale: f64,
 }
 
 impl Default for Normalization {
@@ -162,19 +165,44 @@ impl Normalization {
                 what: "partial".to_owned(),
             });
         };
-        let center = [0, 1, 2].map(|d| (0.5 * (f64::from(lo[d]) + f64::from(hi[d]))) as f32);
-        let diag = (0..3)
-            .map(|d| (f64::from(hi[d]) - f64::from(lo[d])).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let scale = (0.5 * diag) as f32;
-        if !(scale.is_finite() && scale > f32::MIN_POSITIVE) {
+        Self::from_bounds(lo.map(f64::from), hi.map(f64::from), partial.len())
+    }
+
+    /// [`Normalization::from_partial`] of float64 positions, computed in float64 throughout.
+    ///
+    /// # Errors
+    /// As [`Normalization::from_partial`].
+    ///
+    /// ```
+    /// use gascn_core::data::Normalization;
+    ///
+    /// // 1e6 + 0.1 is not a float32 (the nearest is 1e6 + 0.125); in float64 it is kept.
+    /// let n = Normalization::from_partial_f64(&[[1e6, 0.0, 0.0], [1e6 + 0.2, 0.0, 0.0]]).unwrap();
+    /// assert_eq!(n.center[0], 1e6 + 0.1);
+    /// assert_eq!(n.invert_f64(n.apply_f64([1e6 + 0.2, 0.0, 0.0]))[0], 1e6 + 0.2);
+    /// ```
+    pub fn from_partial_f64(partial: &[Point3d]) -> Result<Normalization> {
+        validate_f64(partial, "partial")?;
+        let first = partial[0];
+        let (lo, hi) = partial.iter().fold((first, first), |(mut lo, mut hi), p| {
+            for d in 0..3 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+            (lo, hi)
+        });
+        Self::from_bounds(lo, hi, partial.len())
+    }
+
+    fn from_bounds(lo: Point3d, hi: Point3d, n: usize) -> Result<Normalization> {
+        let center = [0, 1, 2].map(|d| 0.5 * (lo[d] + hi[d]));
+        let diag = (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum::<f64>().sqrt();
+        let scale = 0.5 * diag;
+        // The scale must also survive float32 (σ and the model's frame are float32).
+        if !(scale > f64::from(f32::MIN_POSITIVE) && scale < f64::from(f32::MAX)) {
             return Err(Error::invalid(
                 "partial",
-                format!(
-                    "all {} points coincide; a frame needs a cloud with extent",
-                    partial.len()
-                ),
+                format!("all {n} points coincide; a frame needs a cloud with extent"),
             ));
         }
         Ok(Normalization { center, scale })
@@ -183,13 +211,27 @@ impl Normalization {
     /// Maps a source-frame point into the normalized frame.
     #[must_use]
     pub fn apply(&self, p: Point3) -> Point3 {
-        [0, 1, 2].map(|d| (p[d] - self.center[d]) / self.scale)
+        self.apply_f64(p.map(f64::from))
+    }
+
+    /// Maps a float64 source-frame point into the normalized frame (computed in float64, then
+    /// rounded: the result is near the origin, where float32 is fine).
+    #[must_use]
+    pub fn apply_f64(&self, p: Point3d) -> Point3 {
+        [0, 1, 2].map(|d| ((p[d] - self.center[d]) / self.scale) as f32)
     }
 
     /// Maps a normalized-frame point back into the source frame.
     #[must_use]
     pub fn invert(&self, p: Point3) -> Point3 {
-        [0, 1, 2].map(|d| p[d] * self.scale + self.center[d])
+        self.invert_f64(p).map(|c| c as f32)
+    }
+
+    /// Maps a normalized-frame point back into the source frame in float64 (for positions far
+    /// from the origin, which float32 would quantise).
+    #[must_use]
+    pub fn invert_f64(&self, p: Point3) -> Point3d {
+        [0, 1, 2].map(|d| f64::from(p[d]) * self.scale + self.center[d])
     }
 
     /// [`Normalization::apply`] on every point.

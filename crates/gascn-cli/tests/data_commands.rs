@@ -315,3 +315,128 @@ fn elevation_band_puts_cameras_above_the_object() {
     assert_eq!(bad.status.code(), Some(1), "{}", text(&bad.stderr));
     assert!(text(&bad.stderr).contains("elevation"));
 }
+
+/// Mean distance from each point of the views `NAME_00.ply`, `NAME_01.ply` in `dir` to
+/// `surface`, with the points scaled by `scale` first.
+fn mean_surface_distance(dir: &Path, name: &str, scale: f32, surface: &[[f32; 3]]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for i in 0..2 {
+        let view =
+            gascn_core::io::read_point_cloud(dir.join(format!("{name}_{i:02}.ply"))).unwrap();
+        let pts: Vec<[f32; 3]> = view.points.iter().map(|p| p.map(|c| c * scale)).collect();
+        let near = gascn_core::knn::nearest(&pts, surface).unwrap();
+        sum += near.distances.iter().sum::<f64>();
+        n += near.distances.len();
+    }
+    sum / n as f64
+}
+
+#[test]
+fn scan_and_make_dataset_take_the_meshs_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let can = repo().join("tests/data/ycb_002_master_chef_can.ply");
+    // The same YCB can in millimetres, as many mesh collections are.
+    let mut mm = gascn_core::mesh::read_mesh(&can).unwrap();
+    mm.map_vertices(|v| v.map(|c| c * 1000.0));
+    let meshes = dir.path().join("meshes");
+    std::fs::create_dir_all(meshes.join("can")).unwrap();
+    let can_mm = meshes.join("can/can_mm.ply");
+    gascn_core::mesh::write_mesh(&can_mm, &mm).unwrap();
+
+    // Unstated units: the mm can is refused, naming the option, rather than scanned with
+    // noise meant for metres.
+    let scan = |mesh: &Path, out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            os("scan"),
+            mesh.as_os_str(),
+            os("-o"),
+            out.as_os_str(),
+            os("--views"),
+            os("2"),
+            os("--seed"),
+            os("3"),
+            os("--noise"),
+            os("realistic"),
+        ];
+        args.extend(extra.iter().map(os));
+        cli(&args)
+    };
+    let run = scan(&can_mm, &dir.path().join("x.ply"), &[]);
+    assert_eq!(run.status.code(), Some(1));
+    let err = text(&run.stderr);
+    assert!(
+        err.contains("can_mm.ply") && err.contains("--units") && err.contains("implausible"),
+        "{err}"
+    );
+
+    // Stated: the views are in mm, with the metre can's noise.
+    let run = scan(&can_mm, &dir.path().join("mm.ply"), &["--units", "mm"]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let run = scan(&can, &dir.path().join("m.ply"), &[]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let full = gascn_core::mesh::read_mesh(&can).unwrap();
+    let surface = gascn_core::mesh::sample_surface(&full, 100_000, 1)
+        .unwrap()
+        .points;
+    let d_m = mean_surface_distance(dir.path(), "m", 1.0, &surface);
+    let d_mm = mean_surface_distance(dir.path(), "mm", 1e-3, &surface);
+    assert!(
+        d_m < 2e-3 && (d_mm / d_m - 1.0).abs() < 0.3,
+        "{d_mm} vs {d_m}"
+    );
+
+    // make-dataset: refused per object without --units, in mm throughout with it.
+    let make = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            os("make-dataset"),
+            os("--meshes"),
+            meshes.as_os_str(),
+            os("--out"),
+            out.as_os_str(),
+            os("--views"),
+            os("2"),
+            os("--points"),
+            os("2048"),
+        ];
+        args.extend(extra.iter().map(os));
+        cli(&args)
+    };
+    let run = make(&dir.path().join("unstated"), &[]);
+    assert_eq!(run.status.code(), Some(1));
+    let err = text(&run.stderr);
+    assert!(
+        err.contains("can/can_mm") && err.contains("--units"),
+        "{err}"
+    );
+    let set = dir.path().join("set");
+    let run = make(&set, &["--units", "mm"]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(set.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(meta["extra"]["units"], "mm", "{meta}");
+    assert_eq!(meta["extra"]["metres_per_unit"], 0.001, "{meta}");
+    let complete =
+        gascn_core::io::read_point_cloud(set.join("train/complete/can/can_mm.pcd")).unwrap();
+    let partial =
+        gascn_core::io::read_point_cloud(set.join("train/partial/can/can_mm/00.pcd")).unwrap();
+    // Both in mm, one over the other: partial points a few mm (the complete cloud's spacing)
+    // from the complete cloud.
+    let near = gascn_core::knn::nearest(&partial.points, &complete.points).unwrap();
+    let mean = near.distances.iter().sum::<f64>() / near.distances.len() as f64;
+    let (lo, hi) = complete.bounds().unwrap();
+    assert!(
+        hi[2] - lo[2] > 50.0,
+        "the complete cloud is in mm: {lo:?} {hi:?}"
+    );
+    assert!(mean < 5.0, "{mean} mm");
+    // Procedural shapes are metres by construction: --units does not apply.
+    let run = cli(&[
+        os("make-dataset"),
+        os("--procedural"),
+        os("--out"),
+        dir.path().join("p").as_os_str(),
+        os("--units"),
+        os("mm"),
+    ]);
+    assert_eq!(run.status.code(), Some(2));
+}

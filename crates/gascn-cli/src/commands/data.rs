@@ -4,7 +4,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
-use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, Viewpoints};
+use gascn_core::camera::{
+    self, Intrinsics, MeshUnits, NoisePreset, ScanConfig, SensorModel, Viewpoints,
+};
 use gascn_core::data::make::{self, MakeConfig, Source, SplitFractions};
 use gascn_core::data::UpAxis;
 use gascn_core::io::{self, Format};
@@ -77,6 +79,14 @@ fn viewpoints(elevation: Option<&str>, up: UpAxis) -> Result<Viewpoints> {
     Ok(band)
 }
 
+/// `--units`: stated, or unstated (metres assumed, checked by the core).
+fn mesh_units(text: Option<&str>) -> Result<MeshUnits> {
+    Ok(match text {
+        Some(t) => MeshUnits::parse(t)?,
+        None => MeshUnits::Unstated,
+    })
+}
+
 fn parse_split(text: &str) -> Result<SplitFractions> {
     let v: Vec<f64> = text
         .split(',')
@@ -131,6 +141,7 @@ pub(super) fn make_dataset(a: &MakeDatasetArgs) -> Result<bool> {
         min_view_points: a.min_view_points,
         up,
         viewpoints: viewpoints(a.elevation.as_deref(), up)?,
+        units: mesh_units(a.units.as_deref())?,
     };
     let bar = super::progress_bar(0, "objects", "", false)?;
     bar.enable_steady_tick(Duration::from_millis(500));
@@ -218,8 +229,10 @@ pub(super) fn scan(a: &ScanArgs) -> Result<()> {
         sensor: SensorModel::preset(NoisePreset::parse(&a.noise)?),
         viewpoints: viewpoints(a.elevation.as_deref(), UpAxis::parse(&a.up)?)?,
         seed: a.seed,
+        units: mesh_units(a.units.as_deref())?,
     };
-    let views = camera::scan_in_place(&mesh, &config)?;
+    let views = camera::scan_in_place(&mesh, &config)
+        .with_context(|| format!("scanning {}", a.mesh.display()))?;
     if a.merge {
         let points: Vec<_> = views.iter().flat_map(|v| v.cloud.points.clone()).collect();
         let n = points.len();

@@ -552,6 +552,12 @@ struct MakeDatasetArgs {
     /// with a random roll (PCN).
     #[arg(long, value_name = "MIN,MAX", allow_hyphen_values = true)]
     elevation: Option<String>,
+    /// The meshes' length unit, for the sensor model (defined in metres): m, cm, mm, or
+    /// metres per mesh unit (0.0254 for inches). Clouds stay in the meshes' units. Without it
+    /// metres are assumed and, with the sensor on, a mesh whose bounding-box diagonal is not
+    /// 0.005-10 is refused as implausible (listed as failed).
+    #[arg(long, value_name = "UNIT", conflicts_with = "procedural")]
+    units: Option<String>,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -605,6 +611,12 @@ struct ScanArgs {
     /// The mesh's up axis for --elevation: z or y.
     #[arg(long, default_value = "z")]
     up: String,
+    /// The mesh's length unit, for the sensor model (defined in metres): m, cm, mm, or
+    /// metres per mesh unit (0.0254 for inches). The views are written in the mesh's own
+    /// units. Without it metres are assumed and, with the sensor on, a mesh whose
+    /// bounding-box diagonal is not 0.005-10 is refused as implausible.
+    #[arg(long, value_name = "UNIT")]
+    units: Option<String>,
     /// Write all views merged into one cloud at the output path.
     #[arg(long)]
     merge: bool,

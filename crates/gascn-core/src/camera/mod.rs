@@ -57,7 +57,10 @@ pub use png::{
 };
 pub use pose::{auto_distance, random_poses, sample_poses, Pose, Viewpoints};
 pub use raster::{render_depth, NEAR_PLANE};
-pub use scan::{bounding_radius, scan, scan_in_place, ScanConfig, View, AUTO_DISTANCE_MARGIN};
+pub use scan::{
+    bounding_radius, scan, scan_in_place, MeshUnits, ScanConfig, View, AUTO_DISTANCE_MARGIN,
+    PLAUSIBLE_DIAGONAL_M,
+};
 pub use sensor::{NoisePreset, SensorModel, GRAZING_RAMP_DEG};
 
 #[cfg(test)]

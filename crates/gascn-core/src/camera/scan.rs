@@ -13,6 +13,148 @@ use crate::mesh::TriMesh;
 /// The slack [`scan`] leaves around the bounding sphere when it picks the distance itself.
 pub const AUTO_DISTANCE_MARGIN: f64 = 1.1;
 
+/// The bounding-box diagonals, metres, of the objects a depth camera plausibly scans (a 5 mm
+/// screw to a 10 m room). A mesh whose units are not stated ([`MeshUnits::Unstated`]) is taken
+/// to be in metres only when its diagonal lies in this range.
+pub const PLAUSIBLE_DIAGONAL_M: (f64, f64) = (0.005, 10.0);
+
+/// The length unit of a mesh's coordinates, as the sensor model needs it.
+///
+/// [`SensorModel`] is defined in metres (σ = 1.5 mm · (z / 1 m)², a 1 mm depth step), so the
+/// scan of a mesh in other units must know how long its unit is: the mesh is scaled to metres
+/// for the scan and the views (points and camera poses) are scaled back, so they come out in
+/// the **mesh's own units**, over the mesh. The unit changes nothing with the sensor off
+/// ([`SensorModel::is_off`]); only the noise and the quantisation depend on it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum MeshUnits {
+    /// Not stated: metres are assumed, and with the sensor on a mesh whose bounding-box
+    /// diagonal is outside [`PLAUSIBLE_DIAGONAL_M`] is refused ([`Error::InvalidArgument`]
+    /// `units`) rather than scanned with absurd noise.
+    #[default]
+    Unstated,
+    /// Stated: this many metres per mesh unit (1 for m, 0.01 for cm, 0.001 for mm, 0.0254 for
+    /// inches); taken as given, whatever the mesh's size.
+    MetresPerUnit(f64),
+}
+
+impl MeshUnits {
+    /// Metres, stated.
+    pub const METRES: MeshUnits = MeshUnits::MetresPerUnit(1.0);
+    /// Centimetres.
+    pub const CENTIMETRES: MeshUnits = MeshUnits::MetresPerUnit(0.01);
+    /// Millimetres.
+    pub const MILLIMETRES: MeshUnits = MeshUnits::MetresPerUnit(0.001);
+
+    /// Parses `m`, `cm`, `mm` (case-insensitive) or a positive number of metres per unit
+    /// (`0.0254` for inches).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] (`units`) for anything else.
+    ///
+    /// ```
+    /// use gascn_core::camera::MeshUnits;
+    ///
+    /// assert_eq!(MeshUnits::parse("mm").unwrap(), MeshUnits::MILLIMETRES);
+    /// assert_eq!(MeshUnits::parse("0.0254").unwrap(), MeshUnits::MetresPerUnit(0.0254));
+    /// assert!(MeshUnits::parse("furlong").is_err() && MeshUnits::parse("-1").is_err());
+    /// ```
+    pub fn parse(text: &str) -> Result<MeshUnits> {
+        let t = text.trim().to_ascii_lowercase();
+        let units =
+            match t.as_str() {
+                "m" | "metre" | "metres" | "meter" | "meters" => MeshUnits::METRES,
+                "cm" => MeshUnits::CENTIMETRES,
+                "mm" => MeshUnits::MILLIMETRES,
+                _ => match t.parse::<f64>() {
+                    Ok(f) => MeshUnits::MetresPerUnit(f),
+                    Err(_) => return Err(Error::invalid(
+                        "units",
+                        format!(
+                            "{text:?}: expected m, cm, mm or metres per mesh unit (e.g. 0.0254)"
+                        ),
+                    )),
+                },
+            };
+        units.validate()?;
+        Ok(units)
+    }
+
+    /// Checks that a stated factor is positive and finite.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] (`units`).
+    pub fn validate(&self) -> Result<()> {
+        match *self {
+            MeshUnits::MetresPerUnit(f) if !(f.is_finite() && f > 0.0) => Err(Error::invalid(
+                "units",
+                format!("{f} metres per unit: must be positive and finite"),
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Metres per mesh unit (1 when unstated).
+    #[must_use]
+    pub fn metres_per_unit(&self) -> f64 {
+        match *self {
+            MeshUnits::Unstated => 1.0,
+            MeshUnits::MetresPerUnit(f) => f,
+        }
+    }
+
+    /// Whether the unit was stated.
+    #[must_use]
+    pub fn is_stated(&self) -> bool {
+        matches!(self, MeshUnits::MetresPerUnit(_))
+    }
+
+    /// `m`, `cm`, `mm`, or `F m` for another factor (as [`MeshUnits::parse`] reads it back,
+    /// but for the `m`), `m (assumed)` when unstated.
+    #[must_use]
+    pub fn name(&self) -> String {
+        match *self {
+            MeshUnits::Unstated => "m (assumed)".to_owned(),
+            MeshUnits::MetresPerUnit(f) if f == 1.0 => "m".to_owned(),
+            MeshUnits::MetresPerUnit(f) if f == 0.01 => "cm".to_owned(),
+            MeshUnits::MetresPerUnit(f) if f == 0.001 => "mm".to_owned(),
+            MeshUnits::MetresPerUnit(f) => format!("{f} m"),
+        }
+    }
+
+    /// Metres per unit of `mesh` for a scan with `sensor`: the stated factor, or 1 for an
+    /// unstated unit after the plausibility check (see [`MeshUnits::Unstated`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] (`units`) for an invalid factor, or an unstated unit with the
+    /// sensor on and a bounding-box diagonal outside [`PLAUSIBLE_DIAGONAL_M`].
+    pub fn resolve(&self, mesh: &TriMesh, sensor: &SensorModel) -> Result<f64> {
+        self.validate()?;
+        if self.is_stated() || sensor.is_off() {
+            return Ok(self.metres_per_unit());
+        }
+        let Some((lo, hi)) = mesh.bounds() else {
+            return Ok(1.0);
+        };
+        let diag = (0..3)
+            .map(|d| (f64::from(hi[d]) - f64::from(lo[d])).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let (min, max) = PLAUSIBLE_DIAGONAL_M;
+        if diag < min || diag > max {
+            return Err(Error::invalid(
+                "units",
+                format!(
+                    "the mesh's bounding-box diagonal is {diag:.4} units, implausible for metres \
+                     (a scanned object is {min}–{max} m across), so the sensor noise (defined in \
+                     metres) would be wrong; state the mesh's unit (--units / units=: mm, cm, m, \
+                     or metres per unit)"
+                ),
+            ));
+        }
+        Ok(1.0)
+    }
+}
+
 /// How to scan one object.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScanConfig {
@@ -20,8 +162,9 @@ pub struct ScanConfig {
     pub views: usize,
     /// The virtual camera (default: PCN's 160 × 120, f = 100 px).
     pub intrinsics: Intrinsics,
-    /// Camera distance from the object-frame origin, metres; `None` = [`auto_distance`] of the
-    /// mesh's bounding sphere about the origin with [`AUTO_DISTANCE_MARGIN`].
+    /// Camera distance from the object-frame origin, in the mesh's units; `None` =
+    /// [`auto_distance`] of the mesh's bounding sphere about the origin with
+    /// [`AUTO_DISTANCE_MARGIN`].
     pub distance: Option<f64>,
     /// The sensor imperfections applied to each render (default: off).
     pub sensor: SensorModel,
@@ -29,6 +172,9 @@ pub struct ScanConfig {
     pub viewpoints: Viewpoints,
     /// Seed of the camera poses and the sensor noise.
     pub seed: u64,
+    /// The mesh's length unit (default: unstated, metres assumed and checked; see
+    /// [`MeshUnits`]). Views come back in the mesh's units.
+    pub units: MeshUnits,
 }
 
 impl Default for ScanConfig {
@@ -40,6 +186,7 @@ impl Default for ScanConfig {
             sensor: SensorModel::preset(NoisePreset::Off),
             viewpoints: Viewpoints::Sphere,
             seed: 0,
+            units: MeshUnits::Unstated,
         }
     }
 }
@@ -47,9 +194,10 @@ impl Default for ScanConfig {
 /// One partial scan: where the camera was and what it saw.
 #[derive(Debug, Clone, PartialEq)]
 pub struct View {
-    /// The camera pose (camera → object frame).
+    /// The camera pose (camera → object frame; its translation in the mesh's units).
     pub pose: Pose,
-    /// The back-projected returns in the object frame, metres (no normals or colours).
+    /// The back-projected returns in the object frame, in the mesh's units (no normals or
+    /// colours).
     pub cloud: PointCloud,
 }
 
@@ -63,8 +211,12 @@ pub struct View {
 /// (e.g. a thin object seen edge-on, or heavy dropout): such views are kept, in order, so the
 /// caller decides whether to skip or redraw them.
 ///
+/// The sensor model works in metres: a mesh in other units ([`ScanConfig::units`]) is scaled
+/// to metres for the scan, and its views scaled back into the mesh's units.
+///
 /// Fails when `views` is 0, the mesh has no triangles, the distance is not positive and
-/// finite, or the intrinsics or sensor parameters are invalid.
+/// finite, the intrinsics or sensor parameters are invalid, or the units are invalid or
+/// unstated for a mesh whose size is implausible in metres ([`MeshUnits::resolve`]).
 pub fn scan(mesh: &TriMesh, config: &ScanConfig) -> Result<Vec<View>> {
     config.intrinsics.validate()?;
     config.sensor.validate()?;
@@ -74,6 +226,35 @@ pub fn scan(mesh: &TriMesh, config: &ScanConfig) -> Result<Vec<View>> {
     if mesh.is_empty() {
         return Err(Error::invalid("mesh", "the mesh has no triangles"));
     }
+    let s = config.units.resolve(mesh, &config.sensor)?;
+    if s == 1.0 {
+        return scan_metres(mesh, config);
+    }
+    let to_metres = |c: f32| (f64::from(c) * s) as f32;
+    let mut metres = mesh.clone();
+    metres.map_vertices(|v| v.map(to_metres));
+    let in_metres = ScanConfig {
+        distance: config.distance.map(|d| d * s),
+        units: MeshUnits::METRES,
+        ..*config
+    };
+    let mut views = scan_metres(&metres, &in_metres)?;
+    let to_units = |c: f32| (f64::from(c) / s) as f32;
+    for v in &mut views {
+        for p in &mut v.cloud.points {
+            *p = p.map(to_units);
+        }
+        let iso = v.pose.camera_to_object;
+        v.pose = Pose::new(nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(iso.translation.vector / s),
+            iso.rotation,
+        ));
+    }
+    Ok(views)
+}
+
+/// [`scan`] of a mesh whose units are metres (checked or stated by the caller).
+fn scan_metres(mesh: &TriMesh, config: &ScanConfig) -> Result<Vec<View>> {
     let distance = match config.distance {
         Some(d) => d,
         None => auto_distance(

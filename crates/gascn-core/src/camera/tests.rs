@@ -981,3 +981,113 @@ fn scan_in_place_orbits_the_mesh_centre_and_reports_its_own_frame() {
         );
     }
 }
+
+// ---------------------------------------------------------------- mesh units
+
+/// RMS of `|p| − r` over every view: the sensor's error on a sphere of radius `r`.
+fn radial_rms(views: &[View], r: f64) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in views {
+        for p in &v.cloud.points {
+            sum += (norm(f64p(*p)) - r).powi(2);
+            n += 1;
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+#[test]
+fn a_millimetre_mesh_gets_the_noise_of_its_metre_twin_in_its_own_units() {
+    let realistic = ScanConfig {
+        views: 4,
+        sensor: SensorModel::preset(NoisePreset::Realistic),
+        seed: 11,
+        ..ScanConfig::default()
+    };
+    // A 10 cm ball in metres, and the same ball in millimetres.
+    let metres = scan(&sphere(0.1), &realistic).unwrap();
+    let mm = scan(
+        &sphere(100.0),
+        &ScanConfig {
+            units: MeshUnits::MILLIMETRES,
+            ..realistic
+        },
+    )
+    .unwrap();
+    let (e_m, e_mm) = (radial_rms(&metres, 0.1), radial_rms(&mm, 100.0));
+    // The same relative error (1 mm quantisation, σ(z)), the mm scan in mm: noise on the mm
+    // numbers as if they were metres would be σ ≈ 66 "mm" at this range, 100× this.
+    assert!(e_m > 1e-4 && e_m < 2e-3, "{e_m}");
+    assert!(
+        (e_mm / 1000.0 / e_m - 1.0).abs() < 0.2,
+        "{e_mm} mm vs {e_m} m"
+    );
+    for (a, b) in metres.iter().zip(&mm) {
+        let (na, nb) = (a.cloud.len() as f64, b.cloud.len() as f64);
+        assert!((na - nb).abs() <= 0.02 * na, "{na} vs {nb}");
+        // Poses in the mesh's units too: the camera stands 1000× as far in mm.
+        let ratio = norm(b.pose.eye()) / norm(a.pose.eye());
+        assert!((ratio - 1000.0).abs() < 1e-3, "{ratio}");
+    }
+}
+
+#[test]
+fn unstated_units_refuse_a_mesh_implausible_in_metres() {
+    let realistic = ScanConfig {
+        views: 2,
+        sensor: SensorModel::preset(NoisePreset::Realistic),
+        ..ScanConfig::default()
+    };
+    // A 20 cm ball "in metres" is fine; the same ball in mm (diagonal 346) is not.
+    assert!(scan(&sphere(0.1), &realistic).is_ok());
+    let err = scan(&sphere(100.0), &realistic).unwrap_err();
+    assert!(
+        matches!(err, Error::InvalidArgument { name: "units", .. }),
+        "{err}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("346.") && msg.contains("--units") && msg.contains("mm"),
+        "{msg}"
+    );
+    // Too small for metres as well (a 2 mm bead).
+    assert!(scan(&sphere(0.001), &realistic).is_err());
+    // With the sensor off the unit changes nothing, so nothing is checked.
+    assert!(scan(
+        &sphere(100.0),
+        &ScanConfig {
+            views: 2,
+            ..ScanConfig::default()
+        }
+    )
+    .is_ok());
+    // A stated unit is taken as given, even metres for a 350 m object.
+    let stated = ScanConfig {
+        units: MeshUnits::METRES,
+        ..realistic
+    };
+    assert!(scan(&sphere(100.0), &stated).is_ok());
+    let bad = ScanConfig {
+        units: MeshUnits::MetresPerUnit(0.0),
+        ..realistic
+    };
+    assert!(scan(&sphere(0.1), &bad).is_err());
+}
+
+#[test]
+fn mesh_units_parse_and_name() {
+    for (text, want, name) in [
+        ("m", MeshUnits::METRES, "m"),
+        ("CM", MeshUnits::CENTIMETRES, "cm"),
+        (" mm ", MeshUnits::MILLIMETRES, "mm"),
+        ("0.0254", MeshUnits::MetresPerUnit(0.0254), "0.0254 m"),
+    ] {
+        let u = MeshUnits::parse(text).unwrap();
+        assert_eq!(u, want);
+        assert_eq!(u.name(), name);
+    }
+    assert_eq!(MeshUnits::Unstated.metres_per_unit(), 1.0);
+    for bad in ["", "feet", "0", "-0.001", "inf", "nan"] {
+        assert!(MeshUnits::parse(bad).is_err(), "{bad}");
+    }
+}

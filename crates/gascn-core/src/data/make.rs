@@ -2,7 +2,8 @@
 //!
 //! For every object: a complete cloud of `complete_points` samples, uniform over the surface
 //! ([`sample_surface`]), and `views` partial clouds from the virtual depth camera
-//! ([`camera::scan`]) with a sensor model, in the object's own frame, written in the PCN layout
+//! ([`camera::scan`]) with a sensor model, in the object's own frame and units (the sensor model
+//! sees the mesh in metres, see [`MeshUnits`]), written in the PCN layout
 //! by [`DatasetWriter`]. Objects are assigned to train/val/test per category by a seeded
 //! shuffle, so no object's views are split across sets. Every random choice derives from
 //! `MakeConfig::seed` and the object's name, so the same command makes the same files, and a
@@ -17,7 +18,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, View, Viewpoints};
+use crate::camera::{
+    self, Intrinsics, MeshUnits, NoisePreset, ScanConfig, SensorModel, View, Viewpoints,
+};
 use crate::cloud::PointCloud;
 use crate::error::{Error, Result};
 use crate::mesh::{read_mesh, sample_surface, MeshFormat, TriMesh, DEFAULT_SAMPLES};
@@ -89,6 +92,10 @@ pub struct MakeConfig {
     pub up: UpAxis,
     /// Where the cameras stand (PCN: anywhere on the sphere).
     pub viewpoints: Viewpoints,
+    /// The meshes' length unit, for the sensor model ([`MeshUnits`]; procedural shapes are
+    /// always metres). Every cloud of the dataset, complete and partial, is in the meshes' own
+    /// units; `dataset.json` records the unit.
+    pub units: MeshUnits,
 }
 
 impl Default for MakeConfig {
@@ -107,6 +114,19 @@ impl Default for MakeConfig {
             min_view_points: 64,
             up: UpAxis::Z,
             viewpoints: Viewpoints::Sphere,
+            units: MeshUnits::Unstated,
+        }
+    }
+}
+
+impl MakeConfig {
+    /// The unit the scans use: [`MakeConfig::units`] for mesh files, metres for procedural
+    /// shapes (which are made in metres).
+    #[must_use]
+    pub fn units_of_source(&self) -> MeshUnits {
+        match self.source {
+            Source::Procedural { .. } => MeshUnits::METRES,
+            Source::Meshes { .. } => self.units,
         }
     }
 }
@@ -345,6 +365,7 @@ fn scan_object(
         sensor: SensorModel::preset(config.noise),
         viewpoints: config.viewpoints,
         seed,
+        units: config.units_of_source(),
     };
     let mut views = camera::scan_in_place(mesh, &scan_config)?;
     for (i, view) in views.iter_mut().enumerate() {
@@ -436,6 +457,7 @@ pub fn make_dataset(
             "views and complete points must be at least 1",
         ));
     }
+    config.units.validate()?;
     let jobs = plan(config)?;
     let writer = DatasetWriter::create(out)?;
     let done = AtomicUsize::new(0);
@@ -515,6 +537,9 @@ pub fn make_dataset(
                     "up": up, "min_elevation_deg": min_deg, "max_elevation_deg": max_deg,
                 }),
             },
+            // The clouds are in the meshes' own units; the sensor model saw them in metres.
+            "units": config.units_of_source().name(),
+            "metres_per_unit": config.units_of_source().metres_per_unit(),
             "generator": concat!("gascn ", env!("CARGO_PKG_VERSION")),
         }),
     };

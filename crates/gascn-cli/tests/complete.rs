@@ -345,3 +345,79 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
     let all = outputs(&out);
     assert_eq!(all.len(), n, "no temporary files left: {all:?}");
 }
+
+/// Largest coordinate difference between `got − offset` and `want`, in float64.
+fn worst_offset_error(got: &PointCloud, want: &PointCloud, offset: [f64; 3]) -> f64 {
+    let exact = got.points_f64.as_ref().expect("a float64 output");
+    assert_eq!(exact.len(), want.len());
+    exact
+        .iter()
+        .zip(&want.points)
+        .flat_map(|(g, w)| (0..3).map(move |d| (g[d] - offset[d] - f64::from(w[d])).abs()))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn float64_scans_far_from_the_origin_complete_at_full_precision() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = cap(500, 0.06, [0.01, 0.02, 0.03]);
+    let here = dir.path().join("here.ply");
+    write_point_cloud(&here, &PointCloud::from_points(base.clone())).unwrap();
+    ok_text(&cli(&[
+        "complete".as_ref(),
+        here.as_os_str(),
+        "-o".as_ref(),
+        dir.path().join("here.out.ply").as_os_str(),
+    ]));
+    let at_origin = read_point_cloud(dir.path().join("here.out.ply")).unwrap();
+    assert!(!at_origin.is_f64(), "float32 in, float32 out");
+
+    let batch_in = dir.path().join("far");
+    std::fs::create_dir_all(&batch_in).unwrap();
+    for (i, offset) in [[5e5, 4e6, 1e6], [1e7, -1e7, 1e7]].into_iter().enumerate() {
+        let far: Vec<[f64; 3]> = base
+            .iter()
+            .map(|p| [0, 1, 2].map(|d| f64::from(p[d]) + offset[d]))
+            .collect();
+        for ext in ["ply", "pcd", "npy", "xyz"] {
+            let input = dir.path().join(format!("far{i}.{ext}"));
+            write_point_cloud(&input, &PointCloud::from_points_f64(far.clone())).unwrap();
+            let output = dir.path().join(format!("far{i}.{ext}.out.{ext}"));
+            let coarse = dir.path().join(format!("far{i}.{ext}.coarse.ply"));
+            let v = ok_json(&cli(&[
+                "complete".as_ref(),
+                input.as_os_str(),
+                "-o".as_ref(),
+                output.as_os_str(),
+                "--coarse".as_ref(),
+                coarse.as_os_str(),
+                "--json".as_ref(),
+            ]));
+            assert_eq!(v["float64"], true, "{v}");
+            let out = read_point_cloud(&output).unwrap();
+            // float32 would put the points on a 0.06 (1e6) or 1.0 (1e7) grid.
+            let worst = worst_offset_error(&out, &at_origin, offset);
+            assert!(worst < 1e-5, "{ext} at {offset:?}: {worst}");
+            assert!(read_point_cloud(&coarse).unwrap().is_f64());
+        }
+        std::fs::copy(
+            dir.path().join(format!("far{i}.npy")),
+            batch_in.join(format!("far{i}.npy")),
+        )
+        .unwrap();
+    }
+    // The batch job keeps float64 too (PCD outputs: F 8 x y z).
+    let out_dir = dir.path().join("out");
+    ok_text(&cli(&[
+        "complete".as_ref(),
+        batch_in.as_os_str(),
+        "--out-dir".as_ref(),
+        out_dir.as_os_str(),
+        "--format".as_ref(),
+        "pcd".as_ref(),
+    ]));
+    let header = std::fs::read(out_dir.join("far1.pcd")).unwrap();
+    assert!(String::from_utf8_lossy(&header[..200]).contains("SIZE 8 8 8 4 4 4"));
+    let out = read_point_cloud(out_dir.join("far1.pcd")).unwrap();
+    assert!(worst_offset_error(&out, &at_origin, [1e7, -1e7, 1e7]) < 1e-5);
+}

@@ -13,7 +13,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use gascn_core::complete::{Completer, CompleterOptions, Completion};
 use gascn_core::io::{read_point_cloud, write_point_cloud_as, Format};
 use gascn_core::render::{palette, Framing, Image, Layer, RenderConfig};
-use gascn_core::{Point3, PointCloud};
+use gascn_core::{Coords, Point3, PointCloud};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -88,7 +88,8 @@ fn parse_up(s: &str) -> Result<[f32; 3]> {
     }
 }
 
-/// The output cloud: the fine points with their normals, subsampled to `--points`.
+/// The output cloud: the fine points with their normals, subsampled to `--points`; float64
+/// positions when the input was float64 (the writers then store doubles).
 fn output_cloud(c: &Completion, points: Option<usize>) -> Result<PointCloud> {
     let mut idx: Vec<usize> = (0..c.fine.len()).collect();
     if let Some(n) = points {
@@ -103,7 +104,20 @@ fn output_cloud(c: &Completion, points: Option<usize>) -> Result<PointCloud> {
         .normals
         .as_ref()
         .map(|n| idx.iter().map(|&i| n[i]).collect());
-    Ok(PointCloud::new(pts, normals, None)?)
+    let mut cloud = PointCloud::new(pts, normals, None)?;
+    if let Some(exact) = &c.fine_f64 {
+        cloud.set_points_f64(idx.iter().map(|&i| exact[i]).collect());
+    }
+    Ok(cloud)
+}
+
+/// The coarse cloud with its normals, float64 when the input was.
+fn coarse_cloud(c: &Completion) -> Result<PointCloud> {
+    let mut cloud = PointCloud::new(c.coarse.clone(), c.coarse_normals.clone(), None)?;
+    if let Some(exact) = &c.coarse_f64 {
+        cloud.set_points_f64(exact.clone());
+    }
+    Ok(cloud)
 }
 
 fn default_output(input: &Path, ext: &str) -> PathBuf {
@@ -126,17 +140,16 @@ fn complete_one(a: &CompleteArgs, completer: &Completer) -> Result<()> {
     let cloud = read_point_cloud(&input)?;
     let start = Instant::now();
     let done = completer
-        .complete(&cloud.points)
+        .complete_coords(cloud.coords())
         .with_context(|| format!("completing {}", input.display()))?;
     let seconds = start.elapsed().as_secs_f64();
     let out = output_cloud(&done, a.points)?;
     write_point_cloud_as(&out_path, &out, format)?;
     if let Some(p) = &a.coarse {
-        let coarse = PointCloud::new(done.coarse.clone(), done.coarse_normals.clone(), None)?;
-        write_point_cloud_as(p, &coarse, Format::from_path(p)?)?;
+        write_point_cloud_as(p, &coarse_cloud(&done)?, Format::from_path(p)?)?;
     }
     if let Some(p) = &a.png {
-        picture(&cloud.points, &out, p)?;
+        picture(&cloud, &out, p)?;
     }
     if a.json {
         let v = serde_json::json!({
@@ -150,6 +163,7 @@ fn complete_one(a: &CompleteArgs, completer: &Completer) -> Result<()> {
             "output_points": out.len(),
             "coarse_points": done.coarse.len(),
             "normals": out.normals.is_some(),
+            "float64": out.is_f64(),
             "seconds": seconds,
         });
         println!("{v}");
@@ -184,17 +198,25 @@ fn complete_one(a: &CompleteArgs, completer: &Completer) -> Result<()> {
 }
 
 /// Input and completion side by side, framed together, as the paper's figures.
-fn picture(input: &[Point3], out: &PointCloud, path: &Path) -> Result<()> {
+fn picture(input: &PointCloud, out: &PointCloud, path: &Path) -> Result<()> {
+    // Drawn about the input's first point, computed in float64: float32 coordinates far from
+    // the origin (1e6 m) would draw as a blocky grid.
+    let origin = input.coords().to_f64()[0];
+    let local = |c: &PointCloud| -> Vec<Point3> {
+        c.coords()
+            .to_f64()
+            .iter()
+            .map(|p| [0, 1, 2].map(|d| (p[d] - origin[d]) as f32))
+            .collect()
+    };
+    let (input, fine) = (local(input), local(out));
     let config = RenderConfig::default();
-    let framing = Framing::fit([input, &out.points[..]])?;
+    let framing = Framing::fit([&input[..], &fine[..]])?;
     let left =
-        gascn_core::render::render(&[Layer::solid(input, palette::PARTIAL)], &framing, &config)?;
+        gascn_core::render::render(&[Layer::solid(&input, palette::PARTIAL)], &framing, &config)?;
     // Depth shading, not normal shading: it reads the same whatever the normals' quality.
-    let right = gascn_core::render::render(
-        &[Layer::solid(&out.points, palette::FINE)],
-        &framing,
-        &config,
-    )?;
+    let right =
+        gascn_core::render::render(&[Layer::solid(&fine, palette::FINE)], &framing, &config)?;
     Image::hstack(&[left, right])?.write_png(path)?;
     Ok(())
 }
@@ -357,8 +379,8 @@ fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process
                 }
             }
         }
-        let refs: Vec<&[Point3]> = clouds.iter().map(|c| &c.points[..]).collect();
-        for (job, result) in ok_jobs.iter().zip(completer.complete_batch(&refs)) {
+        let refs: Vec<Coords<'_>> = clouds.iter().map(PointCloud::coords).collect();
+        for (job, result) in ok_jobs.iter().zip(completer.complete_batch_coords(&refs)) {
             let outcome = result.map_err(anyhow::Error::from).and_then(|c| {
                 let cloud = output_cloud(&c, a.points)?;
                 if let Some(parent) = job.output.parent() {

@@ -9,6 +9,9 @@ from typing import Any, Literal, TypeAlias, TypedDict, final, overload, type_che
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+# Positions at the precision of their source: float32, or float64 for float64 input/files.
+_Positions: TypeAlias = NDArray[np.float32] | NDArray[np.float64]
+
 __all__ = [
     "__version__",
     "GascnError",
@@ -115,7 +118,7 @@ class PointCloud:
         colors: ArrayLike | None = None,
     ) -> PointCloud: ...
     @property
-    def points(self) -> NDArray[np.float32]: ...
+    def points(self) -> _Positions: ...
     @property
     def normals(self) -> NDArray[np.float32] | None: ...
     @property
@@ -146,9 +149,9 @@ class View:
 @final
 class Completion:
     @property
-    def coarse(self) -> NDArray[np.float32]: ...
+    def coarse(self) -> _Positions: ...
     @property
-    def fine(self) -> NDArray[np.float32]: ...
+    def fine(self) -> _Positions: ...
     @property
     def normals(self) -> NDArray[np.float32] | None: ...
     @property
@@ -283,6 +286,7 @@ def scan(
     distance: float | None = None,
     elevation: tuple[float, float] | None = None,
     up: Sequence[float] | None = None,
+    units: str | float | None = None,
 ) -> list[View]: ...
 def depth_to_points(
     depth: ArrayLike,

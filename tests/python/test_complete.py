@@ -77,9 +77,11 @@ def test_shapes_dtypes_and_normals(completer: gascn.Completer, partial: NDArray[
     assert (out.sigma > 0).all()
     assert not out.fine.flags.writeable
     assert repr(out) == f"Completion(input_points={len(partial)}, coarse={m}, fine={f}, normals=True)"
-    # Deterministic, and float64 input is the same cloud.
+    # Deterministic, and float64 input is the same cloud (completed at float64 precision:
+    # the float32 answer is its rounding).
     again = completer.complete(partial.astype(np.float64))
-    np.testing.assert_array_equal(again.fine, out.fine)
+    assert again.fine.dtype == np.float64 and not again.fine.flags.writeable
+    np.testing.assert_array_equal(again.fine.astype(np.float32), out.fine)
 
 
 def test_output_is_in_the_input_units_and_frame(
@@ -243,3 +245,22 @@ def test_num_threads_round_trip() -> None:
         gascn.set_num_threads(before)
     with pytest.raises(gascn.InvalidArgumentError, match="at least 1"):
         gascn.set_num_threads(0)
+
+
+@pytest.mark.parametrize("offset", [1e6, 1e7])
+def test_float64_far_from_the_origin_keeps_full_precision(
+    completer: gascn.Completer, partial: NDArray[np.float32], offset: float
+) -> None:
+    # UTM-like coordinates: float32 would put the output on a 0.0625 (1e6) or 1.0 (1e7) grid.
+    shift = np.array([offset, -offset, 0.5 * offset])
+    here = completer.complete(partial)
+    far = completer.complete(partial.astype(np.float64) + shift)
+    assert here.fine.dtype == np.float32 and here.coarse.dtype == np.float32
+    assert far.fine.dtype == np.float64 and far.coarse.dtype == np.float64
+    assert far.normals is not None and far.normals.dtype == np.float32
+    np.testing.assert_allclose(far.fine - shift, here.fine, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(far.coarse - shift, here.coarse, rtol=0, atol=1e-5)
+    # Batches mix precisions, each cloud keeping its own.
+    a, b = completer.complete_batch([partial, partial.astype(np.float64) + shift])
+    assert a.fine.dtype == np.float32 and b.fine.dtype == np.float64
+    np.testing.assert_allclose(b.fine - shift, here.fine, rtol=0, atol=1e-5)

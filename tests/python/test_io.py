@@ -85,9 +85,32 @@ def test_write_a_point_cloud_object(tmp_path: Path, attrs: tuple[np.ndarray, np.
 def test_numpy_written_npy(tmp_path: Path, rng: np.random.Generator) -> None:
     x = rng.random((40, 3))
     np.save(tmp_path / "x.npy", x)
-    np.testing.assert_array_equal(gascn.read_point_cloud(tmp_path / "x.npy").points, x.astype(np.float32))
+    back = gascn.read_point_cloud(tmp_path / "x.npy").points
+    assert back.dtype == np.float64  # float64 stays float64
+    np.testing.assert_array_equal(back, x)
     np.save(tmp_path / "f.npy", np.asfortranarray(x.astype(np.float32)))
     np.testing.assert_array_equal(gascn.read_point_cloud(tmp_path / "f.npy").points, x.astype(np.float32))
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+@pytest.mark.parametrize("offset", [1e6, 1e7])
+def test_float64_round_trips_far_from_the_origin(
+    tmp_path: Path, rng: np.random.Generator, fmt: str, offset: float
+) -> None:
+    # UTM-like coordinates with millimetre detail: float32 steps by 0.0625 at 1e6, 1.0 at 1e7.
+    pts = rng.random((50, 3)) * 10 + [offset, offset, -offset]
+    path = tmp_path / f"far{FORMATS[fmt][0]}"
+    gascn.write_point_cloud(path, pts, format=fmt)
+    back = gascn.read_point_cloud(path)
+    assert back.points.dtype == np.float64
+    np.testing.assert_array_equal(back.points, pts)
+    # The same through PointCloud and bytes.
+    gascn.write_point_cloud(path, gascn.PointCloud(pts), format=fmt)
+    again = gascn.read_point_cloud_bytes(path.read_bytes(), path.name).points
+    np.testing.assert_array_equal(again, pts)
+    # Asking for float32 gives float32.
+    gascn.write_point_cloud(path, pts.astype(np.float32), format=fmt)
+    assert gascn.read_point_cloud(path).points.dtype == np.float32
 
 
 def test_written_npy_is_readable_by_numpy(tmp_path: Path, rng: np.random.Generator) -> None:

@@ -73,8 +73,12 @@ def test_layouts_agree(rng: np.random.Generator, layout: str) -> None:
 def test_float64_is_rounded_like_astype(rng: np.random.Generator) -> None:
     x = rng.random((300, 3)) * 1e3  # float64 values that are not float32-representable
     np.testing.assert_array_equal(gascn.knn(x, 5)[1], gascn.knn(x.astype(np.float32), 5)[1])
+    # Point clouds keep float64 as float64 (the precision rule), in any layout or byte order.
     pc = gascn.PointCloud(x)
-    np.testing.assert_array_equal(pc.points, x.astype(np.float32))
+    assert pc.points.dtype == np.float64
+    np.testing.assert_array_equal(pc.points, x)
+    for layout in [np.asfortranarray(x)[::-2], x.astype(">f8"), x[:, ::-1]]:
+        np.testing.assert_array_equal(gascn.PointCloud(layout).points, layout)
 
 
 def test_inputs_are_not_modified(rng: np.random.Generator) -> None:

@@ -316,6 +316,31 @@ def test_scan_argument_errors(can: gascn.Mesh, kwargs: dict[str, object]) -> Non
         gascn.scan(can, **kwargs)  # type: ignore[arg-type]
 
 
+def test_scan_units(can: gascn.Mesh, can_surface: NDArray[np.float32]) -> None:
+    """The sensor model is in metres: a millimetre mesh needs units="mm", and its views come
+    back in millimetres with the noise of the metre mesh."""
+    can_mm = gascn.Mesh(can.vertices * 1000, can.triangles)
+    with pytest.raises(gascn.InvalidArgumentError, match=r"units.*implausible for metres"):
+        gascn.scan(can_mm, views=1)
+    metres = gascn.scan(can, views=2, seed=4)
+    for units in ["mm", 0.001]:
+        mm = gascn.scan(can_mm, views=2, seed=4, units=units)
+        for a, b in zip(metres, mm):
+            assert abs(len(a) - len(b)) <= 0.02 * len(a)
+            np.testing.assert_allclose(b.camera_to_object[:3, 3], a.camera_to_object[:3, 3] * 1000, rtol=1e-6)
+            # Distance to the surface: the same sensor error, in mm for the mm mesh (noise on
+            # the mm numbers taken as metres would be ~100x larger).
+            d_m = gascn.nearest(a.points, can_surface)[0].mean()
+            d_mm = gascn.nearest(b.points / 1000, can_surface)[0].mean()
+            assert 0.7 < d_mm / d_m < 1.4, (d_m, d_mm)
+    # No check with the sensor off, and a stated unit is taken as given.
+    assert len(gascn.scan(can_mm, views=1, noise="off")[0]) > 500
+    assert len(gascn.scan(can_mm, views=1, units="m")[0]) > 500
+    for bad in ["furlong", -1.0, 0, [1.0]]:
+        with pytest.raises(gascn.InvalidArgumentError, match="units"):
+            gascn.scan(can, views=1, units=bad)  # type: ignore[arg-type]
+
+
 def test_scan_of_a_mesh_without_triangles() -> None:
     with pytest.raises(gascn.InvalidArgumentError, match="triangles"):
         gascn.scan(gascn.Mesh(SQUARE_V, np.zeros((0, 3), dtype=np.int32)))

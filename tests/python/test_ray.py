@@ -126,7 +126,8 @@ def test_completer_class_is_the_gascn_completer(scans: Path) -> None:
         "error": np.array(["", "", ""], dtype=object),
     }
     out = gr.Completer(device="cpu")(batch)
-    assert list(out) == ["path", "fine", "normals", "coarse", "error"]
+    assert list(out) == ["path", "fine", "normals", "coarse", "float64", "error"]
+    assert list(out["float64"]) == [False, False, True]  # tiny.xyz holds float64 text
     single = gascn.Completer(device="cpu")
     for i in range(2):
         want = single.complete(clouds[i])
@@ -326,3 +327,37 @@ def test_evaluate_lists_what_cannot_be_scored(
     with pytest.raises(gascn.InvalidArgumentError, match="tau"):
         gr.evaluate(gr.read_point_clouds(tmp_path / "pred"),
                     gr.read_point_clouds(tmp_path / "complete"), tau=0.0)  # fmt: skip
+
+
+def test_float64_scans_keep_full_precision(
+    cluster: str, scans: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """float64 files far from the origin (UTM-like) come out float64, at full precision, in a
+    job that mixes them with float32 files (one batch)."""
+    base = gascn.read_point_cloud(scans / "bottle" / "00.pcd").points
+    assert base.dtype == np.float32
+    inp = tmp_path / "in"
+    inp.mkdir()
+    shifts = {"far6": np.array([1e6, -1e6, 5e5]), "far7": np.array([1e7, 1e7, -1e7])}
+    gascn.write_point_cloud(inp / "here.pcd", base)
+    gascn.write_point_cloud(inp / "far6.npy", base.astype(np.float64) + shifts["far6"])
+    gascn.write_point_cloud(inp / "far7.ply", base.astype(np.float64) + shifts["far7"])
+    out = tmp_path / "out"
+    assert main(["complete", str(inp), str(out), "--batch-size", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["completed"] == 3
+    here = gascn.read_point_cloud(out / "here.ply").points
+    assert here.dtype == np.float32
+    for name, shift in shifts.items():
+        far = gascn.read_point_cloud(out / f"{name}.ply").points
+        assert far.dtype == np.float64, name
+        # float32 would be off by up to 0.03 (1e6) or 0.5 (1e7).
+        np.testing.assert_allclose(far - shift, here, rtol=0, atol=1e-5, err_msg=name)
+    # Scoring float64 predictions against float32 ground truth (one group-by) works too.
+    gt = tmp_path / "gt" / "cat"
+    gt.mkdir(parents=True)
+    for model, src in [("a", "here"), ("b", "far6")]:
+        (tmp_path / "pred" / "cat" / model).mkdir(parents=True)
+        shutil.copy(out / f"{src}.ply", tmp_path / "pred" / "cat" / model / "00.ply")
+        gascn.write_point_cloud(gt / f"{model}.pcd", base if model == "a" else base + shifts["far6"])
+    table = gr.evaluate(gr.read_point_clouds(tmp_path / "pred"), gr.read_point_clouds(tmp_path / "gt"))
+    assert table.failures == [] and table.overall.objects == 2

@@ -4,7 +4,9 @@
 //! with the GIL held, whatever their memory layout (C or Fortran order, strided slices,
 //! negative strides, either byte order); the work then runs on the copies with the GIL
 //! released. Coordinates are processed in `float32` (float64 inputs are rounded once, as
-//! `astype(np.float32)` would); the core accumulates sums in `f64`.
+//! `astype(np.float32)` would); the core accumulates sums in `f64`. Where precision far from
+//! the origin matters — completion and point-cloud files — [`coords`] keeps float64 input as
+//! float64, and the results come back as float64.
 //!
 //! Anything that is not an `ndarray` (a list, a tuple, ...) goes through
 //! `numpy.asarray(x, dtype=float64)` first (`uint8` for colours, `bool` for masks, numpy's
@@ -15,8 +17,7 @@
 //! (raw units) or float32/float64 (metres).
 
 use crate::error::{core_err, shape_err};
-use gascn_core::Error;
-use gascn_core::Point3;
+use gascn_core::{Coords, Error, Point3, Point3d};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
 use pyo3::prelude::*;
@@ -117,6 +118,72 @@ pub(crate) fn points(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Point3>
         .chunks_exact(3)
         .map(|c| [c[0], c[1], c[2]])
         .collect())
+}
+
+/// A cloud argument at its own precision (see [`coords`]).
+pub(crate) enum Cloud {
+    /// From a float32 array.
+    F32(Vec<Point3>),
+    /// From a float64 array (or a list, which numpy makes float64).
+    F64(Vec<Point3d>),
+}
+
+impl Cloud {
+    /// The positions, borrowed, for the core.
+    pub(crate) fn coords(&self) -> Coords<'_> {
+        match self {
+            Cloud::F32(p) => Coords::F32(p),
+            Cloud::F64(p) => Coords::F64(p),
+        }
+    }
+}
+
+/// A cloud argument whose precision matters (completion, point-cloud files): a float32 array
+/// stays float32, a float64 array (or a list) stays float64, so coordinates far from the
+/// origin keep their digits.
+pub(crate) fn coords(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Cloud> {
+    const EXPECTED: &str = "a float32 or float64 array of shape (N, 3)";
+    let arr = ndarray(obj, what, EXPECTED, Some("float64"))?;
+    if !(arr.ndim() == 2 && arr.shape()[1] == 3 && is_float(&arr)) {
+        return Err(shape_err(what, EXPECTED, &describe(&arr)));
+    }
+    if arr.dtype().itemsize() == 4 {
+        return Ok(Cloud::F32(
+            floats(&arr, what)?
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
+        ));
+    }
+    let flat: Vec<f64> = elements(&arr, what, "=f8")?;
+    Ok(Cloud::F64(
+        flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    ))
+}
+
+/// A `[N, 3]` float64 array of `points` (a fresh, writable array).
+pub(crate) fn points_out_f64<'py>(
+    py: Python<'py>,
+    points: Vec<Point3d>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let n = points.len();
+    PyArray1::from_vec(py, points.into_flattened()).reshape([n, 3])
+}
+
+/// A `[N, 3]` array of a cloud's positions: float64 when it has them, else float32.
+pub(crate) fn positions_out<'py>(
+    py: Python<'py>,
+    points: Vec<Point3>,
+    exact: Option<Vec<Point3d>>,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    Ok(match exact {
+        Some(e) => points_out_f64(py, e)?
+            .into_any()
+            .cast_into::<PyUntypedArray>()?,
+        None => points_out(py, points)?
+            .into_any()
+            .cast_into::<PyUntypedArray>()?,
+    })
 }
 
 /// A per-point scalar argument: a float array of shape `[M]` or `[M, 1]`, or one number for

@@ -4,7 +4,9 @@ use crate::array::{self, points_out, read_only, table, Depth};
 use crate::error::{core_err, IntoPyResult};
 use crate::knn::count;
 use crate::mesh::Mesh;
-use gascn_core::camera::{self, Intrinsics, NoisePreset, ScanConfig, SensorModel, Viewpoints};
+use gascn_core::camera::{
+    self, Intrinsics, MeshUnits, NoisePreset, ScanConfig, SensorModel, Viewpoints,
+};
 use gascn_core::{Error, Point3};
 use numpy::prelude::*;
 use numpy::PyArray2;
@@ -77,6 +79,11 @@ type ViewParts = (Vec<Point3>, Vec<f64>);
 ///         above the horizon of ``up`` (a robot looking down at a table: ``(10, 60)``); None
 ///         places cameras anywhere on the sphere with a random roll (PCN's protocol).
 ///     up: the mesh's up direction, three numbers; None is +z. Used with ``elevation``.
+///     units: the mesh's length unit, for the sensor model (which is defined in metres):
+///         ``"m"``, ``"cm"``, ``"mm"`` or metres per mesh unit (``0.0254`` for inches). The
+///         mesh is scanned as if scaled to metres; the views (points and poses) come back in
+///         the mesh's own units. None assumes metres and, with the sensor on, refuses a mesh
+///         whose bounding-box diagonal is not 0.005–10 (implausible in metres).
 ///
 /// Returns:
 ///     A list of ``views`` :class:`View` objects, in order.
@@ -84,11 +91,12 @@ type ViewParts = (Vec<Point3>, Vec<f64>);
 /// Raises:
 ///     InvalidArgumentError: an unknown ``noise``, ``views`` < 1, a size or ``focal`` that is
 ///         not positive, a ``distance`` that is not positive and finite, a seed out of range,
-///         or a mesh without triangles.
+///         a mesh without triangles, an unknown ``units``, or no ``units`` for a mesh whose
+///         size is implausible in metres (the message names ``units``).
 #[pyfunction]
 #[pyo3(signature = (
     mesh, views = 8, noise = "realistic", seed = 0, width = 160, height = 120, focal = None,
-    distance = None, elevation = None, up = None
+    distance = None, elevation = None, up = None, units = None
 ))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn scan(
@@ -103,7 +111,9 @@ pub(crate) fn scan(
     distance: Option<f64>,
     elevation: Option<(f64, f64)>,
     up: Option<Vec<f64>>,
+    units: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Vec<View>> {
+    let units = mesh_units(units)?;
     let (w, h) = (pixels(width, "width")?, pixels(height, "height")?);
     // PCN's 100 px at 160 px wide, scaled with the width by default (as the CLI does).
     let f = focal.unwrap_or(100.0 * f64::from(w) / 160.0);
@@ -122,6 +132,7 @@ pub(crate) fn scan(
         sensor: SensorModel::preset(NoisePreset::parse(noise).py()?),
         viewpoints,
         seed: crate::mesh::seed(seed)?,
+        units,
     };
     let mesh = mesh.get().core();
     let parts: Vec<ViewParts> = py
@@ -148,6 +159,25 @@ pub(crate) fn scan(
             })
         })
         .collect()
+}
+
+/// `units`: None (unstated), a unit name or metres per unit.
+fn mesh_units(units: Option<&Bound<'_, PyAny>>) -> PyResult<MeshUnits> {
+    let Some(u) = units else {
+        return Ok(MeshUnits::Unstated);
+    };
+    let parsed = if let Ok(name) = u.extract::<String>() {
+        MeshUnits::parse(&name)
+    } else if let Ok(f) = u.extract::<f64>() {
+        let m = MeshUnits::MetresPerUnit(f);
+        m.validate().map(|()| m)
+    } else {
+        Err(Error::invalid(
+            "units",
+            "expected \"m\", \"cm\", \"mm\" or metres per unit (a number)",
+        ))
+    };
+    parsed.py()
 }
 
 /// Three finite numbers, not all zero.

@@ -1,14 +1,14 @@
 //! Shape completion: the `Completer` (a loaded model) and the `Completion` it returns.
 
-use crate::array::{points, points_out, read_only};
+use crate::array::{coords, points_out, positions_out, read_only, Cloud};
 use crate::camera::up_vector;
 use crate::error::{core_err, core_err_in, IntoPyResult};
 use crate::knn::count;
 use gascn_core::complete::{self as core_complete, CompleterOptions};
 use gascn_core::model::Precision;
-use gascn_core::{Error, Point3};
+use gascn_core::{Coords, Error, Point3, Point3d};
 use numpy::prelude::*;
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArray2, PyUntypedArray};
 use pyo3::prelude::*;
 use std::path::PathBuf;
 
@@ -16,15 +16,19 @@ use std::path::PathBuf;
 ///
 /// Immutable; its arrays are read-only (``.copy()`` them to modify). M is the model's number
 /// of coarse points (:attr:`Completer.coarse_points`), F = M·g² its number of fine points
-/// (:attr:`Completer.fine_points`).
+/// (:attr:`Completer.fine_points`). ``coarse`` and ``fine`` have the input's precision: float64
+/// for a float64 input (mapped back in float64, so coordinates far from the origin keep their
+/// digits), else float32.
 #[pyclass(frozen, module = "gascn", name = "Completion")]
 pub(crate) struct Completion {
-    /// float32 (M, 3): the coarse cloud ``P_c``, in the input's units and frame.
+    /// float32 or float64 (M, 3): the coarse cloud ``P_c``, in the input's units and frame
+    /// (float64 when the input was).
     #[pyo3(get)]
-    coarse: Py<PyArray2<f32>>,
-    /// float32 (F, 3): the dense completed cloud ``P_f``, in the input's units and frame.
+    coarse: Py<PyUntypedArray>,
+    /// float32 or float64 (F, 3): the dense completed cloud ``P_f``, in the input's units and
+    /// frame (float64 when the input was).
     #[pyo3(get)]
-    fine: Py<PyArray2<f32>>,
+    fine: Py<PyUntypedArray>,
     /// float32 (F, 3) unit normals of the fine points (each is the normal of the coarse point
     /// whose grid patch it grew from), in the input's frame; None for a folding-decoder model.
     #[pyo3(get)]
@@ -44,9 +48,12 @@ pub(crate) struct Completion {
 impl Completion {
     fn from_core(py: Python<'_>, c: core_complete::Completion) -> PyResult<Self> {
         let cloud = |p: Vec<Point3>| Ok::<_, PyErr>(read_only(points_out(py, p)?)?.unbind());
+        let positions = |p: Vec<Point3>, exact: Option<Vec<Point3d>>| {
+            Ok::<_, PyErr>(read_only(positions_out(py, p, exact)?)?.unbind())
+        };
         Ok(Completion {
-            coarse: cloud(c.coarse)?,
-            fine: cloud(c.fine)?,
+            coarse: positions(c.coarse, c.coarse_f64)?,
+            fine: positions(c.fine, c.fine_f64)?,
             normals: c.normals.map(cloud).transpose()?,
             coarse_normals: c.coarse_normals.map(cloud).transpose()?,
             sigma: c
@@ -235,7 +242,9 @@ impl Completer {
     ///         units and frame (metres from a depth camera, say).
     ///
     /// Returns:
-    ///     A :class:`Completion` in the input's units and frame.
+    ///     A :class:`Completion` in the input's units and frame, and at its precision: a
+    ///     float64 input (UTM-like coordinates around 1e6, say) is centred and mapped back in
+    ///     float64 and gives float64 ``fine`` and ``coarse``.
     ///
     /// Raises:
     ///     ShapeError: ``points`` is not an (N, 3) float array.
@@ -243,8 +252,10 @@ impl Completer {
     ///     InvalidArgumentError: fewer than :attr:`min_points` points, or all points coincide.
     ///     TorchError: libtorch failed.
     fn complete(&self, py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<Completion> {
-        let pts = crate::array::points(points, "points")?;
-        let c = py.detach(|| self.inner.complete(&pts)).py()?;
+        let pts = coords(points, "points")?;
+        let c = py
+            .detach(|| self.inner.complete_coords(pts.coords()))
+            .py()?;
         Completion::from_core(py, c)
     }
 
@@ -285,20 +296,22 @@ impl Completer {
         };
         // A cloud that is not an (N, 3) float array fails alone, like a core error. When raising,
         // the clouds after it are not needed: the first failure in order is the one raised.
-        let mut converted: Vec<PyResult<Vec<Point3>>> = Vec::with_capacity(clouds.len());
+        let mut converted: Vec<PyResult<Cloud>> = Vec::with_capacity(clouds.len());
         for (i, c) in clouds.iter().enumerate() {
-            let r = points(c, &format!("clouds[{i}]"));
+            let r = coords(c, &format!("clouds[{i}]"));
             let failed = r.is_err();
             converted.push(r);
             if raise && failed {
                 break;
             }
         }
-        let good: Vec<&[Point3]> = converted
+        let good: Vec<Coords<'_>> = converted
             .iter()
-            .filter_map(|r| r.as_ref().ok().map(Vec::as_slice))
+            .filter_map(|r| r.as_ref().ok().map(Cloud::coords))
             .collect();
-        let mut done = py.detach(|| self.inner.complete_batch(&good)).into_iter();
+        let mut done = py
+            .detach(|| self.inner.complete_batch_coords(&good))
+            .into_iter();
         let mut out = Vec::with_capacity(converted.len());
         for (i, r) in converted.into_iter().enumerate() {
             let item = match r {

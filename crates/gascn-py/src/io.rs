@@ -1,10 +1,12 @@
 //! Point-cloud files (PLY, PCD, NPY, XYZ) and the `PointCloud` value returned by reading.
 
-use crate::array::{colors, colors_out, points, points_out, read_only};
+use crate::array::{
+    colors, colors_out, coords, points, points_out, positions_out, read_only, Cloud,
+};
 use crate::error::IntoPyResult;
 use gascn_core::io::{self, Format};
 use numpy::prelude::*;
-use numpy::PyArray2;
+use numpy::{PyArray2, PyUntypedArray};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use std::path::PathBuf;
@@ -14,7 +16,8 @@ use std::path::PathBuf;
 /// Immutable; its arrays are read-only (``.copy()`` them to modify).
 ///
 /// Args:
-///     points: float32/float64 array of shape (N, 3).
+///     points: float32/float64 array of shape (N, 3); its precision is kept (a float64 cloud
+///         is written with float64 coordinates).
 ///     normals: optional float array of shape (N, 3).
 ///     colors: optional uint8 array of shape (N, 3), RGB in 0..255.
 ///
@@ -23,9 +26,10 @@ use std::path::PathBuf;
 ///     InvalidArgumentError: ``normals`` or ``colors`` has a length other than N.
 #[pyclass(frozen, module = "gascn", name = "PointCloud")]
 pub(crate) struct PointCloud {
-    /// float32 (N, 3): the point positions.
+    /// float32 or float64 (N, 3): the point positions; float64 when the file stores float64
+    /// coordinates (or the cloud was made from a float64 array).
     #[pyo3(get)]
-    points: Py<PyArray2<f32>>,
+    points: Py<PyUntypedArray>,
     /// float32 (N, 3) unit normals, or None when the source had none.
     #[pyo3(get)]
     normals: Option<Py<PyArray2<f32>>>,
@@ -37,7 +41,7 @@ pub(crate) struct PointCloud {
 impl PointCloud {
     pub(crate) fn from_core(py: Python<'_>, c: gascn_core::PointCloud) -> PyResult<Self> {
         Ok(PointCloud {
-            points: read_only(points_out(py, c.points)?)?.unbind(),
+            points: read_only(positions_out(py, c.points, c.points_f64)?)?.unbind(),
             normals: c
                 .normals
                 .map(|n| Ok::<_, PyErr>(read_only(points_out(py, n)?)?.unbind()))
@@ -56,19 +60,18 @@ impl PointCloud {
 
     /// Copies the arrays back into a core cloud (for writing).
     fn to_core(&self, py: Python<'_>) -> PyResult<gascn_core::PointCloud> {
-        Ok(gascn_core::PointCloud {
-            points: points(self.points.bind(py).as_any(), "points")?,
-            normals: self
-                .normals
-                .as_ref()
-                .map(|n| points(n.bind(py).as_any(), "normals"))
-                .transpose()?,
-            colors: self
-                .colors
-                .as_ref()
-                .map(|c| colors(c.bind(py).as_any(), "colors"))
-                .transpose()?,
-        })
+        let mut cloud = core_positions(coords(self.points.bind(py).as_any(), "points")?);
+        cloud.normals = self
+            .normals
+            .as_ref()
+            .map(|n| points(n.bind(py).as_any(), "normals"))
+            .transpose()?;
+        cloud.colors = self
+            .colors
+            .as_ref()
+            .map(|c| colors(c.bind(py).as_any(), "colors"))
+            .transpose()?;
+        Ok(cloud)
     }
 }
 
@@ -118,7 +121,7 @@ fn core_cloud(
     let py = points_arg.py();
     let mut base = match points_arg.cast::<PointCloud>() {
         Ok(pc) => pc.get().to_core(py)?,
-        Err(_) => gascn_core::PointCloud::from_points(points(points_arg, "points")?),
+        Err(_) => core_positions(coords(points_arg, "points")?),
     };
     if let Some(n) = normals {
         base.normals = Some(points(n, "normals")?);
@@ -126,7 +129,18 @@ fn core_cloud(
     if let Some(c) = colors_arg {
         base.colors = Some(colors(c, "colors")?);
     }
-    gascn_core::PointCloud::new(base.points, base.normals, base.colors).py()
+    let exact = base.points_f64.take();
+    let mut cloud = gascn_core::PointCloud::new(base.points, base.normals, base.colors).py()?;
+    cloud.points_f64 = exact;
+    Ok(cloud)
+}
+
+/// A bare core cloud of `positions`, float64 kept.
+fn core_positions(positions: Cloud) -> gascn_core::PointCloud {
+    match positions {
+        Cloud::F32(p) => gascn_core::PointCloud::from_points(p),
+        Cloud::F64(p) => gascn_core::PointCloud::from_points_f64(p),
+    }
 }
 
 /// Reads a point cloud file: PLY (ASCII or binary), PCD (ASCII, binary or
@@ -134,7 +148,9 @@ fn core_cloud(
 /// ``x y z nx ny nz`` per line; ``.xyz``, ``.txt``, ``.pts``).
 ///
 /// The format comes from the extension, the encoding from the file itself. The file is read
-/// with the GIL released.
+/// with the GIL released. ``points`` is float64 when the file stores float64 coordinates (PLY
+/// ``double``, PCD ``F 8``, NPY float64, XYZ text with more digits than float32 holds), else
+/// float32.
 ///
 /// Args:
 ///     path: ``str`` or ``os.PathLike``.
@@ -201,7 +217,10 @@ pub(crate) fn read_point_cloud_bytes(
 /// Args:
 ///     path: ``str`` or ``os.PathLike``.
 ///     points: float array of shape (N, 3), or a :class:`PointCloud` (whose normals and
-///         colours are written unless ``normals``/``colors`` replace them).
+///         colours are written unless ``normals``/``colors`` replace them). float64 points
+///         are written as float64 coordinates (PLY ``double``, PCD ``F 8``, NPY float64, XYZ
+///         at full precision), float32 ones as float32: pass ``points.astype(np.float32)``
+///         for a float32 file.
 ///     normals: optional float array of shape (N, 3).
 ///     colors: optional uint8 array of shape (N, 3).
 ///     format: ``"ply"`` (= ``"ply-le"``), ``"ply-ascii"``, ``"ply-le"``, ``"ply-be"``,

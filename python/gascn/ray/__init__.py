@@ -8,7 +8,7 @@ resumable writes and the metric table.
 A job is a pipeline of Ray Data stages, streamed (no stage waits for the previous one to
 finish, and no stage holds the whole dataset)::
 
-    read_point_clouds(paths)          tasks: file bytes -> {path, points, error}
+    read_point_clouds(paths)          tasks: file bytes -> {path, points, float64, error}
       -> complete(ds, actors=N)       actor pool: one model per actor, batches of clouds
       -> write_completions(ds, out)   tasks: one atomic file per cloud, existing ones skipped
 
@@ -17,6 +17,12 @@ or, from a shell, ``python -m gascn.ray complete INPUT OUT_DIR --address auto``.
 Rows are dicts of NumPy values. A cloud that cannot be read or completed is never an
 exception that stops the job: its row carries the reason in ``error`` (empty for good rows)
 and empty (0, 3) arrays, and the writer lists it as a failure.
+
+Positions (``points``, ``fine``, ``coarse``) travel as float64 arrays whatever the file
+stored: Arrow, under Ray Data, cannot hold float32 and float64 tensors in one column, and a
+job may mix both. float64 holds every float32 value exactly; the ``float64`` column says which
+clouds were float64, and the writer stores the others as float32 — the precision rule of
+``gascn-cli`` (float64 in, float64 out, no digits lost far from the origin).
 
 Results are those of the single-machine path: each cloud's completion depends only on the
 cloud and the :class:`gascn.Completer` settings (its resampling is seeded per cloud), so
@@ -72,7 +78,9 @@ CLOUD_EXTENSIONS: tuple[str, ...] = ("ply", "pcd", "npy", "xyz", "txt", "pts")
 #: cluster (Ray Data then backpressures the reads and the job stalls).
 IO_CPUS = 0.25
 
-_EMPTY = np.zeros((0, 3), dtype=np.float32)
+# An empty cloud (rows with an error), float64 as every position column is.
+_EMPTY = np.zeros((0, 3), dtype=np.float64)
+_EMPTY_NORMALS = np.zeros((0, 3), dtype=np.float32)
 
 Batch = dict[str, Any]
 
@@ -83,8 +91,13 @@ def _udf(fn: Callable[..., Batch]) -> Any:
     return fn
 
 
-def _empty() -> NDArray[np.float32]:
+def _empty() -> NDArray[np.float64]:
     return _EMPTY.copy()
+
+
+def _positions(a: Any) -> NDArray[np.float64]:
+    """Positions as the float64 array every position column holds (exact for float32)."""
+    return np.asarray(a, dtype=np.float64)
 
 
 # --- reading -------------------------------------------------------------------------------
@@ -94,9 +107,10 @@ def _parse_row(row: dict[str, Any]) -> dict[str, Any]:
     path = str(row["path"])
     try:
         cloud = gascn.read_point_cloud_bytes(bytes(row["bytes"]), path)
-        return {"path": path, "points": np.asarray(cloud.points), "error": ""}
+        wide = cloud.points.dtype == np.float64
+        return {"path": path, "points": _positions(cloud.points), "float64": wide, "error": ""}
     except Exception as e:  # noqa: BLE001 - every failure becomes the row's error
-        return {"path": path, "points": _empty(), "error": _reason(path, e)}
+        return {"path": path, "points": _empty(), "float64": False, "error": _reason(path, e)}
 
 
 def _reason(path: str, e: BaseException) -> str:
@@ -111,7 +125,7 @@ def read_point_clouds(
     io_cpus: float = IO_CPUS,
     **read_args: Any,
 ) -> ray.data.Dataset:
-    """A Ray Dataset of point clouds, one row per file: ``{path, points, error}``.
+    """A Ray Dataset of point clouds, one row per file: ``{path, points, float64, error}``.
 
     Files are fetched by Ray's ``read_binary_files`` (local paths, or any filesystem Ray
     reads: ``s3://``, ``gs://``, NFS mounts) and parsed by gascn's own readers (PLY, PCD, NPY,
@@ -125,9 +139,11 @@ def read_point_clouds(
             ``override_num_blocks``, ...).
 
     Returns:
-        A lazy Dataset. ``path`` (str) is the file; ``points`` float32 (N, 3), in the file's
-        units; ``error`` is "" or, for a file that could not be parsed (malformed, empty, a
-        NaN coordinate, ...), the reason naming the file, with ``points`` empty (0, 3).
+        A lazy Dataset. ``path`` (str) is the file; ``points`` float64 (N, 3), in the file's
+        units (exactly the file's values, float32 or float64); ``float64`` (bool) whether the
+        file stores float64 coordinates (its completion is then written as float64);
+        ``error`` is "" or, for a file that could not be parsed (malformed, empty, a NaN
+        coordinate, ...), the reason naming the file, with ``points`` empty (0, 3).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
@@ -148,7 +164,7 @@ class Completer:
     """A :class:`gascn.Completer` as the callable class of ``Dataset.map_batches``.
 
     Ray builds one per actor (the model is loaded once per actor, then serves every batch
-    sent to it) and calls it on batches of ``{path, points[, error]}`` rows, as made by
+    sent to it) and calls it on batches of ``{path, points[, float64][, error]}`` rows, as made by
     :func:`read_point_clouds`. :func:`complete` wires it into an actor pool; use it directly
     for a pipeline of your own::
 
@@ -163,9 +179,11 @@ class Completer:
             None keeps libtorch's default (Ray sets ``OMP_NUM_THREADS`` to the actor's CPUs).
         input_points, up, precision, batch_size, seed: as :class:`gascn.Completer`.
 
-    Output rows: ``path`` (str), ``fine`` float32 (F, 3) and ``normals`` float32 (F, 3) (empty
-    for a folding-decoder model), ``coarse`` float32 (M, 3), all in the input's units and
-    frame, and ``error`` ("" or the reason; then the arrays are empty).
+    Output rows: ``path`` (str), ``fine`` float64 (F, 3) and ``normals`` float32 (F, 3) (empty
+    for a folding-decoder model), ``coarse`` float64 (M, 3), all in the input's units and
+    frame (mapped back in float64), ``float64`` (passed through; without that input column,
+    whether the input array was float64), and ``error`` ("" or the reason; then the arrays
+    are empty).
     """
 
     def __init__(
@@ -196,18 +214,24 @@ class Completer:
         paths = [str(p) for p in batch["path"]]
         clouds = list(batch["points"])
         errors = [str(e) for e in batch["error"]] if "error" in batch else [""] * len(paths)
+        if "float64" in batch:
+            wide = [bool(w) for w in batch["float64"]]
+        else:
+            wide = [np.asarray(c).dtype == np.float64 for c in clouds]
         todo = [i for i, e in enumerate(errors) if not e]
-        fine: list[NDArray[np.float32]] = [_empty() for _ in paths]
-        normals: list[NDArray[np.float32]] = [_empty() for _ in paths]
-        coarse: list[NDArray[np.float32]] = [_empty() for _ in paths]
+        fine: list[NDArray[np.float64]] = [_empty() for _ in paths]
+        normals: list[NDArray[np.float32]] = [_EMPTY_NORMALS.copy() for _ in paths]
+        coarse: list[NDArray[np.float64]] = [_empty() for _ in paths]
         if todo:
             results = self.completer.complete_batch([clouds[i] for i in todo], errors="return")
             for i, r in zip(todo, results):
                 if isinstance(r, gascn.GascnError):
                     errors[i] = _reason(paths[i], r)
                     continue
-                fine[i] = np.asarray(r.fine)
-                coarse[i] = np.asarray(r.coarse)
+                # A float32 cloud given as float64 completes to the float64 answer whose
+                # float32 rounding is the float32 answer, so the writer's cast is exact.
+                fine[i] = _positions(r.fine)
+                coarse[i] = _positions(r.coarse)
                 if r.normals is not None:
                     normals[i] = np.asarray(r.normals)
         return {
@@ -215,6 +239,7 @@ class Completer:
             "fine": fine,
             "normals": normals,
             "coarse": coarse,
+            "float64": np.array(wide, dtype=bool),
             "error": np.array(errors, dtype=object),
         }
 
@@ -284,7 +309,7 @@ def complete(
             :class:`Completer`.
 
     Returns:
-        A lazy Dataset of ``{path, fine, normals, coarse, error}`` rows.
+        A lazy Dataset of ``{path, fine, normals, coarse, float64, error}`` rows.
     """
     res = actor_resources(actors, threads, gpus_per_actor)
     kwargs = dict(completer_args, model=model, threads=threads, batch_size=batch_size)
@@ -378,12 +403,17 @@ def _write_batch(
             reasons.append("")
             continue
         try:
-            normals = np.asarray(batch["normals"][i]) if "normals" in batch else _EMPTY
+            normals = np.asarray(batch["normals"][i]) if "normals" in batch else _EMPTY_NORMALS
+            fine = np.asarray(batch["fine"][i])
+            # float64 only where the input was (the precision rule); float32 otherwise.
+            wide = bool(batch["float64"][i]) if "float64" in batch else fine.dtype == np.float64
+            if not wide:
+                fine = fine.astype(np.float32)
             out.parent.mkdir(parents=True, exist_ok=True)
             _remove_stale_temps(out)
             gascn.write_point_cloud(
                 out,
-                np.asarray(batch["fine"][i]),
+                fine,
                 normals=normals if len(normals) else None,
                 format=format,
             )
@@ -451,7 +481,9 @@ def write_completions(
     node sees (NFS, a shared volume) or the job's single node.
 
     Args:
-        ds: rows ``{path, fine, normals[, error]}`` (:func:`complete`).
+        ds: rows ``{path, fine, normals[, float64][, error]}`` (:func:`complete`); ``fine`` is
+            written as float32 unless the row's ``float64`` is true (without that column, as
+            its own dtype).
         out_dir: the output folder (created as needed).
         format: the output format, any name :func:`gascn.write_point_cloud` accepts (``ply``
             keeps the normals).
@@ -624,7 +656,8 @@ def _keyed(batch: Batch, *, key: Callable[[str], str], role: str) -> Batch:
         "key": np.array([key(p) for p in paths], dtype=object),
         "role": np.array([role] * len(paths), dtype=object),
         "path": np.array(paths, dtype=object),
-        "points": list(batch[column]),
+        # float64 for every row: predictions and ground truths meet in one column.
+        "points": [_positions(p) for p in batch[column]],
         "error": np.array(errors, dtype=object),
     }
 

@@ -406,6 +406,18 @@ fn float64_scans_far_from_the_origin_complete_at_full_precision() {
         )
         .unwrap();
     }
+    // `convert` keeps float64 as well.
+    let converted = dir.path().join("far1.converted.pcd");
+    ok_text(&cli(&[
+        "convert".as_ref(),
+        dir.path().join("far1.npy").as_os_str(),
+        converted.as_os_str(),
+    ]));
+    let (a, b) = (
+        read_point_cloud(dir.path().join("far1.npy")).unwrap(),
+        read_point_cloud(&converted).unwrap(),
+    );
+    assert!(a.is_f64() && a.points_f64 == b.points_f64);
     // The batch job keeps float64 too (PCD outputs: F 8 x y z).
     let out_dir = dir.path().join("out");
     ok_text(&cli(&[

@@ -322,9 +322,9 @@ fn mean_surface_distance(dir: &Path, name: &str, scale: f32, surface: &[[f32; 3]
     let (mut sum, mut n) = (0.0, 0usize);
     for i in 0..2 {
         let view =
-            gascn_core::io::read_point_cloud(dir.join(format!("{name}_{i:02}.ply"))).unwrap();
+            gascn_core::io::read_point_cloud(dir.join(format!("{name}_{i:02}.ply"))).expect("view");
         let pts: Vec<[f32; 3]> = view.points.iter().map(|p| p.map(|c| c * scale)).collect();
-        let near = gascn_core::knn::nearest(&pts, surface).unwrap();
+        let near = gascn_core::knn::nearest(&pts, surface).expect("nearest");
         sum += near.distances.iter().sum::<f64>();
         n += near.distances.len();
     }

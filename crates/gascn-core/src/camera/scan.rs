@@ -60,21 +60,22 @@ impl MeshUnits {
     /// ```
     pub fn parse(text: &str) -> Result<MeshUnits> {
         let t = text.trim().to_ascii_lowercase();
-        let units =
-            match t.as_str() {
-                "m" | "metre" | "metres" | "meter" | "meters" => MeshUnits::METRES,
-                "cm" => MeshUnits::CENTIMETRES,
-                "mm" => MeshUnits::MILLIMETRES,
-                _ => match t.parse::<f64>() {
-                    Ok(f) => MeshUnits::MetresPerUnit(f),
-                    Err(_) => return Err(Error::invalid(
+        let units = match t.as_str() {
+            "m" | "metre" | "metres" | "meter" | "meters" => MeshUnits::METRES,
+            "cm" => MeshUnits::CENTIMETRES,
+            "mm" => MeshUnits::MILLIMETRES,
+            _ => match t.parse::<f64>() {
+                Ok(f) => MeshUnits::MetresPerUnit(f),
+                Err(_) => {
+                    return Err(Error::invalid(
                         "units",
                         format!(
                             "{text:?}: expected m, cm, mm or metres per mesh unit (e.g. 0.0254)"
                         ),
-                    )),
-                },
-            };
+                    ))
+                }
+            },
+        };
         units.validate()?;
         Ok(units)
     }
@@ -114,9 +115,9 @@ impl MeshUnits {
     pub fn name(&self) -> String {
         match *self {
             MeshUnits::Unstated => "m (assumed)".to_owned(),
-            MeshUnits::MetresPerUnit(f) if f == 1.0 => "m".to_owned(),
-            MeshUnits::MetresPerUnit(f) if f == 0.01 => "cm".to_owned(),
-            MeshUnits::MetresPerUnit(f) if f == 0.001 => "mm".to_owned(),
+            MeshUnits::MetresPerUnit(1.0) => "m".to_owned(),
+            MeshUnits::MetresPerUnit(0.01) => "cm".to_owned(),
+            MeshUnits::MetresPerUnit(0.001) => "mm".to_owned(),
             MeshUnits::MetresPerUnit(f) => format!("{f} m"),
         }
     }

@@ -828,7 +828,7 @@ fn xyz_text_is_float64_when_float32_would_lose_digits() {
             [512_345.679, 4_123_456.79, 123.457]
         ])
     );
-    assert_eq!(c.points[0][0], 512_345.687_5_f32);
+    assert_eq!(f64::from(c.points[0][0]), 512_345.687_5);
     // Values as float32 prints them (gascn's own XYZ, shortest round-trip) stay float32.
     assert!(!read("0.1 0.33333334 1e-3\n16777216 -0 3.4028235e38\n").is_f64());
 }

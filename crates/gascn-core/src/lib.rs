@@ -52,7 +52,7 @@ pub mod shapes;
 mod test_hook;
 pub mod train;
 
-pub use cloud::{Point3, PointCloud};
+pub use cloud::{Coords, Point3, Point3d, PointCloud};
 pub use complete::{Completer, CompleterOptions, Completion};
 pub use error::{Error, Result};
 pub use mesh::TriMesh;

@@ -172,6 +172,7 @@ class Completer:
         precision: str = "fp32",
         batch_size: int = 8,
         seed: int = 0,
+        keep_input: bool = False,
     ) -> Completer: ...
     @property
     def name(self) -> str: ...

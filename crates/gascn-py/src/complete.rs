@@ -103,6 +103,9 @@ impl Completion {
 ///     precision: ``"fp32"`` or ``"bf16"`` (the Linear layers' arithmetic).
 ///     batch_size: clouds per forward pass in :meth:`complete_batch`, ≥ 1.
 ///     seed: seed of the input resampling, ``0 ≤ seed < 2**64``.
+///     keep_input: put the scan's own points back where it has returns (the output keeps its
+///         size; the network's points fill only what the scan did not see). Default: the
+///         network's raw output.
 ///
 /// Raises:
 ///     FileNotFoundError, PermissionError, OSError: the checkpoint cannot be read
@@ -124,10 +127,10 @@ impl Completer {
     #[pyo3(
         signature = (
             model = None, device = "auto", input_points = Some(2048), up = None,
-            precision = "fp32", batch_size = 8, seed = 0
+            precision = "fp32", batch_size = 8, seed = 0, keep_input = false
         ),
         text_signature = "(model=None, device='auto', input_points=2048, up=None, \
-                          precision='fp32', batch_size=8, seed=0)"
+                          precision='fp32', batch_size=8, seed=0, keep_input=False)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -139,6 +142,7 @@ impl Completer {
         precision: &str,
         batch_size: i64,
         seed: i128,
+        keep_input: bool,
     ) -> PyResult<Self> {
         #[allow(clippy::cast_possible_truncation)]
         let up = up.map(up_vector).transpose()?.map(|v| v.map(|x| x as f32));
@@ -149,6 +153,7 @@ impl Completer {
             precision: precision.parse::<Precision>().py()?,
             batch_size: count(batch_size, "batch_size")?,
             seed: crate::mesh::seed(seed)?,
+            keep_input,
         };
         let inner = py
             .detach(|| match model {

@@ -168,6 +168,10 @@ struct CompleteArgs {
     /// Write this many of the fine points (a seeded uniform subset; default all).
     #[arg(long, value_name = "N")]
     points: Option<usize>,
+    /// Put the scan's own points back where it has returns: the output keeps its size, with
+    /// the network's points only where the scan saw nothing (default: the raw output).
+    #[arg(long)]
+    keep_input: bool,
     /// Output format: ply, ply-ascii, pcd, pcd-ascii, npy, xyz (default: by -o's extension;
     /// ply for batch jobs).
     #[arg(long)]

@@ -20,6 +20,9 @@ pub struct Merged {
     pub normals: Option<Vec<Point3>>,
     /// How many of `points` are predicted (the rest are observed).
     pub predicted: usize,
+    /// For each observed point (`points[predicted..]`), its index in the scan, so a caller
+    /// can substitute the scan's exact (e.g. float64) coordinates.
+    pub source: Vec<usize>,
 }
 
 /// Replaces the predicted points that lie on the observed surface by observed points.
@@ -90,6 +93,7 @@ pub fn merge_observed(
         points,
         normals,
         predicted: kept.len(),
+        source: fill,
     })
 }
 

@@ -62,6 +62,11 @@ pub struct CompleterOptions {
     pub batch_size: usize,
     /// Seed of the input resampling (default 0).
     pub seed: u64,
+    /// Put the observed points back: where the scan has returns, the output holds the scan's
+    /// own points instead of the network's guess of them, at the same output size
+    /// ([`merge_observed`], in the model's frame; observed points come back exactly as they
+    /// were given). Default false: the network's raw output.
+    pub keep_input: bool,
 }
 
 impl Default for CompleterOptions {
@@ -73,6 +78,7 @@ impl Default for CompleterOptions {
             precision: Precision::Fp32,
             batch_size: 8,
             seed: 0,
+            keep_input: false,
         }
     }
 }
@@ -88,6 +94,9 @@ pub struct Completion {
     pub coarse_f64: Option<Vec<Point3d>>,
     /// `P_f` in float64 `[M·g², 3]`, when the input was float64 (`fine` is it rounded).
     pub fine_f64: Option<Vec<Point3d>>,
+    /// With [`CompleterOptions::keep_input`]: how many points at the end of `fine` are the
+    /// scan's own (the rest are predicted); 0 otherwise.
+    pub observed: usize,
     /// Unit normal of each fine point `[M·g², 3]`: the learned normal of the coarse point whose
     /// grid patch the point grew from (Eq. 10). `None` for the folding decoder, which has none.
     pub normals: Option<Vec<Point3>>,
@@ -320,13 +329,16 @@ impl Completer {
             }
         }
         let norm = Normalization::from_partial_f64(&exact)?;
-        let mut local: Vec<Point3> = exact.iter().map(|&p| norm.apply_f64(p)).collect();
+        let full: Vec<Point3> = exact.iter().map(|&p| norm.apply_f64(p)).collect();
+        let mut local = full.clone();
         if let Some(n) = self.options.input_points {
             // Seeded by the options only, so one cloud always gives one answer.
             let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
             local = resample(&local, n.max(min), &mut rng);
         }
+        let observed = self.options.keep_input.then(|| (full, points.to_f64()));
         Ok(Prepared {
+            observed,
             points: local,
             norm,
             rotation,
@@ -386,18 +398,41 @@ impl Completer {
                 .iter()
                 .map(|&p| back(p))
                 .collect();
-            let fine_i: Vec<Point3d> = fine[i * f..(i + 1) * f].iter().map(|&p| back(p)).collect();
             let coarse_normals = normals.as_ref().map(|nv| {
                 nv[i * m..(i + 1) * m]
                     .iter()
                     .map(|&v| turn(v))
                     .collect::<Vec<_>>()
             });
-            let fine_normals = coarse_normals.as_ref().map(|cn| {
+            let mut fine_normals = coarse_normals.as_ref().map(|cn| {
                 cn.iter()
                     .flat_map(|v| std::iter::repeat_n(*v, per_patch))
                     .collect::<Vec<_>>()
             });
+            let fine_local = &fine[i * f..(i + 1) * f];
+            let mut observed = 0;
+            let fine_i: Vec<Point3d> = match &c.observed {
+                None => fine_local.iter().map(|&p| back(p)).collect(),
+                Some((scan_local, scan_exact)) => {
+                    // Merged in the model's frame (unit scale, so the radius rule holds for
+                    // any units); observed points are then the caller's own coordinates.
+                    let merged = merge_observed(
+                        fine_local,
+                        fine_normals.as_deref(),
+                        scan_local,
+                        None,
+                        self.options.seed,
+                    )?;
+                    observed = merged.source.len();
+                    fine_normals = merged.normals;
+                    let mut out: Vec<Point3d> = merged.points[..merged.predicted]
+                        .iter()
+                        .map(|&p| back(p))
+                        .collect();
+                    out.extend(merged.source.iter().map(|&j| scan_exact[j]));
+                    out
+                }
+            };
             let sigma_i = sigma.as_ref().map(|s| {
                 s[i * m..(i + 1) * m]
                     .iter()
@@ -409,6 +444,7 @@ impl Completer {
                 fine: round_points(&fine_i),
                 coarse_f64: c.f64_output.then_some(coarse_i),
                 fine_f64: c.f64_output.then_some(fine_i),
+                observed,
                 normals: fine_normals,
                 coarse_normals,
                 sigma: sigma_i,
@@ -423,6 +459,8 @@ impl Completer {
 #[derive(Debug, Clone)]
 struct Prepared {
     points: Vec<Point3>,
+    /// With `keep_input`: the whole scan in the model's frame, and as given (float64).
+    observed: Option<(Vec<Point3>, Vec<Point3d>)>,
     norm: Normalization,
     rotation: Option<Rotation3<f64>>,
     input_points: usize,

@@ -310,3 +310,56 @@ fn float32_input_gives_a_float32_completion_and_batches_mix() {
         .fold(0.0, f64::max);
     assert!(worst < 1e-5, "{worst}");
 }
+
+#[test]
+fn keep_input_puts_the_scan_back_at_the_same_size_with_its_exact_coordinates() {
+    let options = CompleterOptions {
+        device: "cpu".into(),
+        ..CompleterOptions::default()
+    };
+    let raw = Completer::default_model(options.clone()).unwrap();
+    let kept = Completer::default_model(CompleterOptions {
+        keep_input: true,
+        ..options
+    })
+    .unwrap();
+    // A ball's visible cap far from the origin, in float64: observed points must come back
+    // as given, not through the f32 model frame.
+    let local = cap(1500, 0.04, [0.0, 0.0, 0.04]);
+    let far: Vec<Point3d> = local
+        .iter()
+        .map(|p| {
+            [
+                f64::from(p[0]) + 1e6,
+                f64::from(p[1]) - 2e6,
+                f64::from(p[2]) + 0.5,
+            ]
+        })
+        .collect();
+    let a = raw.complete_f64(&far).unwrap();
+    let b = kept.complete_f64(&far).unwrap();
+    assert_eq!(a.observed, 0);
+    assert_eq!(b.fine.len(), a.fine.len());
+    assert_eq!(b.normals.as_ref().unwrap().len(), b.fine.len());
+    assert!(
+        b.observed > 100 && b.observed < b.fine.len(),
+        "{} observed",
+        b.observed
+    );
+    let exact = b.fine_f64.as_ref().unwrap();
+    let given: std::collections::HashSet<[u64; 3]> =
+        far.iter().map(|p| p.map(f64::to_bits)).collect();
+    let tail = &exact[exact.len() - b.observed..];
+    assert!(tail.iter().all(|p| given.contains(&p.map(f64::to_bits))));
+    // The predicted part is the raw output's points that the scan does not cover.
+    let raw_exact: std::collections::HashSet<[u64; 3]> = a
+        .fine_f64
+        .as_ref()
+        .unwrap()
+        .iter()
+        .map(|p| p.map(f64::to_bits))
+        .collect();
+    assert!(exact[..exact.len() - b.observed]
+        .iter()
+        .all(|p| raw_exact.contains(&p.map(f64::to_bits))));
+}

@@ -440,3 +440,42 @@ fn float64_scans_far_from_the_origin_complete_at_full_precision() {
     let out = read_point_cloud(out_dir.join("far1.pcd")).unwrap();
     assert!(worst_offset_error(&out, &at_origin, [1e7, -1e7, 1e7]) < 1e-5);
 }
+
+#[test]
+fn keep_input_writes_the_scan_back_into_an_output_of_the_same_size() {
+    let tmp = tempfile::tempdir().unwrap();
+    let input = example();
+    let raw = tmp.path().join("raw.ply");
+    let kept = tmp.path().join("kept.ply");
+    for (out, extra) in [(&raw, None), (&kept, Some("--keep-input"))] {
+        let mut args = vec![
+            "complete",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--device",
+            "cpu",
+        ];
+        args.extend(extra);
+        ok_text(&cli(&args));
+    }
+    let partial = read_point_cloud(&input).unwrap();
+    let (raw, kept) = (read_point_cloud(&raw).unwrap(), read_point_cloud(&kept).unwrap());
+    assert_eq!(raw.len(), kept.len());
+    assert!(kept.normals.as_ref().is_some_and(|n| n.len() == kept.len()));
+    let scan: std::collections::HashSet<[u32; 3]> =
+        partial.points.iter().map(|p| p.map(f32::to_bits)).collect();
+    let from_scan = |c: &PointCloud| {
+        c.points
+            .iter()
+            .filter(|p| scan.contains(&p.map(f32::to_bits)))
+            .count()
+    };
+    assert_eq!(from_scan(&raw), 0, "the raw output is the network's own");
+    assert!(
+        from_scan(&kept) > kept.len() / 10,
+        "{} of {} points are the scan's",
+        from_scan(&kept),
+        kept.len()
+    );
+}

@@ -460,7 +460,10 @@ fn keep_input_writes_the_scan_back_into_an_output_of_the_same_size() {
         ok_text(&cli(&args));
     }
     let partial = read_point_cloud(&input).unwrap();
-    let (raw, kept) = (read_point_cloud(&raw).unwrap(), read_point_cloud(&kept).unwrap());
+    let (raw, kept) = (
+        read_point_cloud(&raw).unwrap(),
+        read_point_cloud(&kept).unwrap(),
+    );
     assert_eq!(raw.len(), kept.len());
     assert!(kept.normals.as_ref().is_some_and(|n| n.len() == kept.len()));
     let scan: std::collections::HashSet<[u32; 3]> =

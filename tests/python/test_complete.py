@@ -54,12 +54,23 @@ def test_default_model_properties(completer: gascn.Completer) -> None:
 def test_signature_and_auto_device() -> None:
     assert str(inspect.signature(gascn.Completer)) == (
         "(model=None, device='auto', input_points=2048, up=None, precision='fp32', "
-        "batch_size=8, seed=0)"
+        "batch_size=8, seed=0, keep_input=False)"
     )
     c = gascn.Completer(input_points=None, up=[0, 0, 2], batch_size=3, seed=7)
     assert c.device == "cpu" or c.device.startswith("cuda:")
     assert c.input_points is None and c.up == (0.0, 0.0, 2.0)
     assert (c.batch_size, c.seed) == (3, 7)
+
+
+def test_keep_input_puts_the_scan_back_at_the_same_size(partial: NDArray[np.float32]) -> None:
+    raw = gascn.Completer(device="cpu").complete(partial)
+    kept = gascn.Completer(device="cpu", keep_input=True).complete(partial)
+    assert kept.fine.shape == raw.fine.shape and kept.normals is not None
+    assert kept.normals.shape == kept.fine.shape
+    scan = {tuple(p) for p in partial.tolist()}
+    from_scan = sum(tuple(p) in scan for p in kept.fine.tolist())
+    assert sum(tuple(p) in scan for p in raw.fine.tolist()) == 0
+    assert from_scan > len(kept.fine) // 10
 
 
 def test_shapes_dtypes_and_normals(completer: gascn.Completer, partial: NDArray[np.float32]) -> None:

@@ -9,7 +9,7 @@ use gascn_core::io::{read_point_cloud, write_point_cloud};
 use gascn_core::{Point3, PointCloud};
 
 mod common;
-use common::{cli, ok_json, ok_text, Held};
+use common::{cli, files_under, ok_json, ok_text, Held};
 
 fn json(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {
@@ -64,23 +64,6 @@ fn scans(dir: &Path, n: usize) {
     )
     .unwrap();
     std::fs::write(dir.join("a/notes.md"), b"not a cloud: ignored").unwrap();
-}
-
-fn outputs(dir: &Path) -> Vec<PathBuf> {
-    let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                found.push(p);
-            }
-        }
-    }
-    found.sort();
-    found
 }
 
 #[test]
@@ -219,7 +202,7 @@ fn batch_job_reports_failures_resumes_and_shards() {
         reasons.contains("corrupt.ply") && reasons.contains("points"),
         "{reasons}"
     );
-    let written = outputs(&out);
+    let written = files_under(&out);
     assert_eq!(written.len(), 6);
     assert!(written.iter().all(|p| p.extension().unwrap() == "ply"));
     assert!(out.join("b/c/scan01.ply").is_file(), "folders are mirrored");
@@ -317,7 +300,7 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
     let held = Held::start(&args, "write:s005.ply", None);
     held.kill();
     let names = |dir: &Path| -> Vec<String> {
-        outputs(dir)
+        files_under(dir)
             .iter()
             .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
             .collect()
@@ -329,7 +312,7 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
         "{after_kill:?}"
     );
     // Every output present after the kill is a whole, readable cloud.
-    for p in outputs(&out)
+    for p in files_under(&out)
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "ply"))
     {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use gascn_core::data::{Dataset, Loader, LoaderConfig, Split};
 
 mod common;
-use common::{cli, text, Held};
+use common::{cli, files_under, text, Held};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -107,23 +107,6 @@ fn make_dataset_procedural_reads_back_and_resumes() {
 }
 
 /// Every file under `dir`, recursively.
-fn files_under(dir: &Path) -> Vec<PathBuf> {
-    let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).expect("list") {
-            let p = e.expect("entry").path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                found.push(p);
-            }
-        }
-    }
-    found.sort();
-    found
-}
-
 fn is_temp(p: &Path) -> bool {
     p.file_name()
         .expect("a file name")

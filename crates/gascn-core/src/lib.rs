@@ -26,6 +26,7 @@
 //! - [`data`], [`camera`], [`mesh`], [`shapes`]: training data — PCN-layout datasets, a virtual
 //!   depth camera with a sensor model, mesh files and sampling, procedural shapes.
 //! - [`render`]: point-splat PNG pictures.
+//! - [`memory`]: the heap settings that keep libtorch's large CPU temporaries cheap.
 //!
 //! Units: functions take whatever unit the caller's points are in (metres for scans); the
 //! model works in a normalized frame. Shapes are written `[N, 3]` for one cloud.
@@ -43,6 +44,7 @@ pub mod eval;
 pub mod grid;
 pub mod io;
 pub mod knn;
+pub mod memory;
 pub mod mesh;
 pub mod model;
 pub mod registration;

@@ -481,7 +481,11 @@ fn prepare(options: &CompleterOptions) -> Result<Device> {
     if let Some(up) = options.up {
         up_rotation(up)?;
     }
-    crate::device::parse_device(&options.device)
+    let device = crate::device::parse_device(&options.device)?;
+    if device == Device::Cpu {
+        crate::memory::reuse_freed_memory();
+    }
+    Ok(device)
 }
 
 /// The rotation taking `up` onto +z (float64: it turns positions that may be far from the

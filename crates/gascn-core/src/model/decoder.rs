@@ -2,7 +2,6 @@
 //! coarse kNN graph, the normal and σ decoders, the adaptive grid, and the refinement MLP.
 
 use super::config::ModelConfig;
-use super::encoder::concat_global;
 use super::graph::{knn_graph, Graph};
 use super::mlp::{leaky_relu, Mlp, MlpConfig};
 use super::precision;
@@ -165,8 +164,10 @@ impl AdaptiveGridDecoder {
         let c_local = self.gcn.forward(&coarse, &graph)?; // [B, M, gcn]
         let c_map = self.c_map.forward(&coarse)?; // [B, M, c]
         let g_map = self.g_map.forward(latent)?; // [B, g]
-        let ctx = concat_global(&Tensor::f_cat(&[&c_local, &c_map], -1)?, &[&g_map])?;
-        let n_imd = self.phi1.forward(&ctx)?; // Eq. 9
+                                                 // The context [C_local ‖ C_map ‖ G_map] with G_map on every coarse point, passed as
+                                                 // per-point part and global part (split first layers, see Mlp::forward_with_globals).
+        let local = Tensor::f_cat(&[&c_local, &c_map], -1)?;
+        let n_imd = self.phi1.forward_with_globals(&local, &[&g_map])?; // Eq. 9
         let raw = self.phi2.forward(&n_imd)?; // Eq. 10: M_φ2(N_imd) / ‖M_φ2(N_imd)‖
         let norm = raw
             .f_norm_scalaropt_dim(2.0, [-1i64].as_slice(), true)?
@@ -175,7 +176,7 @@ impl AdaptiveGridDecoder {
         // Eq. 15: log σ = M_φσ(N_imd ‖ C_local ‖ C_map ‖ G_map).
         let log_sigma = self
             .phi_sigma
-            .forward(&Tensor::f_cat(&[&n_imd, &ctx], -1)?)?
+            .forward_with_globals(&Tensor::f_cat(&[&n_imd, &local], -1)?, &[&g_map])?
             .f_squeeze_dim(-1)?
             .f_clamp(LOG_SIGMA_RANGE.0, LOG_SIGMA_RANGE.1)?;
         let sigma = log_sigma.f_exp()?; // [B, M]

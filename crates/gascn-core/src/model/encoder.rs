@@ -8,16 +8,6 @@ use super::mlp::{Mlp, MlpConfig};
 use crate::error::Result;
 use tch::{nn, Tensor};
 
-/// `[F ‖ g repeated per point]`: appends global vectors `[B, G]` to every row of `[B, N, F]`.
-pub(crate) fn concat_global(f: &Tensor, globals: &[&Tensor]) -> Result<Tensor> {
-    let n = f.size()[1];
-    let mut parts = vec![f.shallow_clone()];
-    for g in globals {
-        parts.push(g.f_unsqueeze(1)?.f_expand([-1, n, -1], false)?);
-    }
-    Ok(Tensor::f_cat(&parts, -1)?)
-}
-
 /// The graph encoder of §3.1. Variables under `gat/<i>`, `cart` (`M_θ1`), `fuse` (`M_θ2`).
 #[derive(Debug)]
 pub struct GatEncoder {
@@ -109,8 +99,11 @@ impl GatEncoder {
         let f_cart = self.cart.forward(xyz)?; // Eq. 6, [B, N, d_cart]
         let g_cart = masked_max(&f_cart, mask)?; // Eq. 7
         let f_bar = Tensor::f_cat(&[f_graph, f_cart], -1)?;
-        let f_final = concat_global(&f_bar, &[&g_graph, &g_cart])?; // [F̄ ‖ ḡ]
-        masked_max(&self.fuse.forward(&f_final)?, mask) // Eq. 8
+        // Eq. 8 on [F̄ ‖ ḡ], ḡ = [g_graph ‖ g_cart] on every point (split first layer).
+        let fused = self
+            .fuse
+            .forward_with_globals(&f_bar, &[&g_graph, &g_cart])?;
+        masked_max(&fused, mask) // Eq. 8
     }
 }
 
@@ -150,7 +143,7 @@ impl PointNetEncoder {
     pub fn forward(&self, xyz: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
         let f = self.first.forward(xyz)?;
         let g = masked_max(&f, mask)?;
-        let f2 = self.second.forward(&concat_global(&f, &[&g])?)?;
+        let f2 = self.second.forward_with_globals(&f, &[&g])?;
         masked_max(&f2, mask)
     }
 }

@@ -52,9 +52,10 @@ impl FoldingDecoder {
             .f_expand([b, m, gg, 2], false)?
             .f_reshape([b, f, 2])?;
         let centers = coarse.f_repeat_interleave_self_int(gg, 1, Some(f))?; // [B, F, 3]
-        let lat = latent.f_unsqueeze(1)?.f_expand([-1, f, -1], false)?;
-        let feat = Tensor::f_cat(&[&grid, &centers, &lat], -1)?;
-        let fine = centers.f_add(&self.folding.forward(&feat)?)?;
+                                                                            // [grid ‖ centre ‖ latent] per fine point, the latent as a global (not repeated on
+                                                                            // each of the M·g² points: that input alone was 0.5 GB at PCN's widths, batch 8).
+        let feat = Tensor::f_cat(&[&grid, &centers], -1)?;
+        let fine = centers.f_add(&self.folding.forward_with_globals(&feat, &[latent])?)?;
         Ok((coarse, fine))
     }
 }

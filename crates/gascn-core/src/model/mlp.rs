@@ -6,12 +6,20 @@ use crate::error::Result;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
 
-/// `max(x, slope·x)`: LeakyReLU with a chosen negative slope (tch's `leaky_relu` fixes 0.01).
+/// LeakyReLU with a chosen negative slope: `x` where `x > 0`, `slope·x` elsewhere.
+///
+/// tch's `leaky_relu` fixes the slope at 0.01, so this is libtorch's PReLU with a constant
+/// one-element weight: one fused kernel forward and one backward (the equivalent
+/// `max(x, slope·x)` costs a multiply and a max forward and four passes over the tensor
+/// backward, a quarter of a training step at 16,384 points). In fp32 the values are identical
+/// (both compute `slope·x` by one f32 multiply); in bf16 the slope itself is rounded to bf16
+/// (0.2 → 0.2002), a difference far below bf16's own rounding of the activations.
 ///
 /// # Errors
 /// [`crate::Error::Torch`] from libtorch.
 pub fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
-    Ok(x.f_maximum(&x.f_mul_scalar(negative_slope)?)?)
+    let w = Tensor::f_full([1], negative_slope, (x.kind(), x.device()))?;
+    Ok(x.f_prelu(&w)?)
 }
 
 /// Configuration of an [`Mlp`].
@@ -98,15 +106,153 @@ impl Mlp {
     /// # Errors
     /// [`crate::Error::Torch`] when the last dimension is not `in_dim`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_with_globals(x, &[])
+    }
+
+    /// [`Mlp::forward`] of `[x ‖ g₁ ‖ g₂ …]` with every global vector repeated on each point,
+    /// without building that input.
+    ///
+    /// The first layer's weight splits by columns as `[W_x | W_g₁ | …]`, so
+    /// `W·[x ‖ g] = W_x·x + W_g·g`: each global's product is computed once per cloud and
+    /// added to every point. The PCN-style encoders and decoders concatenate a global vector
+    /// of hundreds of values to thousands of points; repeating it cost a copy of the widest
+    /// tensor of the step and half of the first layer's arithmetic. Same values as the
+    /// concatenated form up to rounding order; same weights (one `[out, in]` matrix).
+    ///
+    /// # Shapes
+    /// `x [B, N, F]`, `globals[i] [B, G_i]` with `F + Σ G_i = in_dim` → `[B, N, widths.last()]`.
+    ///
+    /// # Errors
+    /// [`crate::Error::Shape`] when the widths do not add up to `in_dim`;
+    /// [`crate::Error::Torch`] from libtorch.
+    pub fn forward_with_globals(&self, x: &Tensor, globals: &[&Tensor]) -> Result<Tensor> {
         let n = self.layers.len();
-        let mut h = x.shallow_clone();
+        let Some(first) = self.layers.first() else {
+            return Ok(x.shallow_clone());
+        };
+        let in_dim = first.ws.size()[1];
+        let fx = x.size().last().copied().unwrap_or(0);
+        let total = fx + globals.iter().map(|g| g.size()[1]).sum::<i64>();
+        if total != in_dim || (!globals.is_empty() && x.dim() != 3) {
+            return Err(crate::Error::Shape {
+                name: "x",
+                expected: format!("[B, N, F] and globals [B, G] with F + ΣG = {in_dim}"),
+                got: format!(
+                    "{:?} and {:?}",
+                    x.size(),
+                    globals.iter().map(|g| g.size()).collect::<Vec<_>>()
+                ),
+            });
+        }
+        let mut h = if globals.is_empty() {
+            precision::linear(x, &first.ws, first.bs.as_ref())?
+        } else {
+            let local = precision::linear(x, &first.ws.f_narrow(1, 0, fx)?, first.bs.as_ref())?;
+            let mut offset = fx;
+            let mut per_cloud: Option<Tensor> = None;
+            for g in globals {
+                let width = g.size()[1];
+                let w = first.ws.f_narrow(1, offset, width)?;
+                let part = precision::linear(g, &w, None)?; // [B, out]
+                offset += width;
+                per_cloud = Some(match per_cloud {
+                    None => part,
+                    Some(sum) => sum.f_add(&part)?,
+                });
+            }
+            match per_cloud {
+                Some(p) => local.f_add(&p.f_unsqueeze(1)?)?,
+                None => local,
+            }
+        };
         for (i, l) in self.layers.iter().enumerate() {
-            h = precision::linear(&h, &l.ws, l.bs.as_ref())?;
+            if i > 0 {
+                h = precision::linear(&h, &l.ws, l.bs.as_ref())?;
+            }
             if i + 1 < n || self.final_activation {
                 h = leaky_relu(&h, self.negative_slope)?;
             }
         }
         // The chain may have run in bf16; what leaves an MLP is always fp32.
         precision::to_kind(&h, Kind::Float)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    /// The fused kernel against its definition, `max(x, slope·x)`: value for value in fp32,
+    /// within the bf16-rounded slope in bf16; and its gradient: 1 above zero, the slope below.
+    #[test]
+    fn leaky_relu_matches_max_definition() {
+        tch::manual_seed(3);
+        let x = Tensor::randn([4, 33, 17], (Kind::Float, Device::Cpu));
+        let got = leaky_relu(&x, 0.2).unwrap();
+        assert!(got.equal(&x.maximum(&(&x * 0.2))));
+        let xb = x.to_kind(Kind::BFloat16);
+        let got = leaky_relu(&xb, 0.2).unwrap();
+        assert_eq!(got.kind(), Kind::BFloat16);
+        let want = x.maximum(&(&x * 0.2));
+        assert!(got.to_kind(Kind::Float).allclose(&want, 1e-2, 1e-2, false));
+        let x = Tensor::from_slice(&[-2.0f32, -0.5, 0.5, 3.0]).set_requires_grad(true);
+        leaky_relu(&x, 0.2).unwrap().sum(Kind::Float).backward();
+        let g = Vec::<f32>::try_from(&x.grad()).unwrap();
+        assert_eq!(g, [0.2, 0.2, 1.0, 1.0]);
+    }
+
+    /// The split first layer against the concatenated input it stands for, values and
+    /// gradients, in fp32 and bf16.
+    #[test]
+    fn globals_split_matches_concatenation() {
+        tch::manual_seed(5);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mlp = Mlp::new(vs.root(), &MlpConfig::new(7 + 4 + 2, &[16, 5], false, 0.2));
+        let x = Tensor::randn([3, 11, 7], (Kind::Float, Device::Cpu));
+        let g1 = Tensor::randn([3, 4], (Kind::Float, Device::Cpu));
+        let g2 = Tensor::randn([3, 2], (Kind::Float, Device::Cpu));
+        let repeated = Tensor::cat(
+            &[
+                x.shallow_clone(),
+                g1.unsqueeze(1).expand([-1, 11, -1], false),
+                g2.unsqueeze(1).expand([-1, 11, -1], false),
+            ],
+            -1,
+        );
+        for p in [precision::Precision::Fp32, precision::Precision::Bf16] {
+            let (want, got) = p.scope(|| {
+                (
+                    mlp.forward(&repeated).unwrap(),
+                    mlp.forward_with_globals(&x, &[&g1, &g2]).unwrap(),
+                )
+            });
+            let tol = if p == precision::Precision::Fp32 {
+                1e-5
+            } else {
+                5e-2
+            };
+            assert!(got.allclose(&want, tol, tol, false), "{p}");
+        }
+        let grads = |y: Tensor| {
+            for v in vs.trainable_variables() {
+                let mut v = v;
+                v.zero_grad();
+            }
+            y.square().sum(Kind::Float).backward();
+            vs.trainable_variables()
+                .iter()
+                .map(Tensor::grad)
+                .collect::<Vec<_>>()
+        };
+        let want = grads(mlp.forward(&repeated).unwrap());
+        let got = grads(mlp.forward_with_globals(&x, &[&g1, &g2]).unwrap());
+        for (a, b) in want.iter().zip(&got) {
+            assert!(a.allclose(b, 1e-4, 1e-4, false));
+        }
+        assert!(
+            mlp.forward_with_globals(&x, &[&g1]).is_err(),
+            "widths must add up"
+        );
     }
 }

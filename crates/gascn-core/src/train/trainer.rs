@@ -208,6 +208,7 @@ fn stall(point: impl FnOnce() -> String, stop: &AtomicBool) -> Result<()> {
 }
 
 fn setup_threads(cfg: &TrainConfig) {
+    crate::memory::reuse_freed_memory();
     if let Some(n) = cfg.threads {
         tch::set_num_threads(i32::try_from(n).unwrap_or(i32::MAX));
     }

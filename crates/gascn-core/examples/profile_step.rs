@@ -1,0 +1,198 @@
+//! Where a training step's time goes: the phases of one step of `gascn-cli train` (data,
+//! encoder, decoder, the loss's neighbour search and its differentiable part, backward, Adam)
+//! timed separately on a real dataset, median of `--steps` steps after warm-up, plus the kNN
+//! graphs and the neighbour search on their own.
+//!
+//! `cargo run --release -p gascn-core --example profile_step -- DATA [--preset cpu]
+//!  [--batch 8] [--steps 10] [--threads 2] [--precision fp32]`
+
+use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
+use gascn_core::data::{Augment, FrameMode, Loader, LoaderConfig, ViewChoice};
+use gascn_core::data::{Dataset, Split};
+use gascn_core::model::graph::knn_graph;
+use gascn_core::model::{Gascn, ModelConfig, Precision};
+use gascn_core::train::{completion_loss, LossConfig};
+use std::collections::BTreeMap;
+use std::time::Instant;
+use tch::{nn::VarStore, Device, Tensor};
+
+fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() -> gascn_core::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let data = args
+        .get(1)
+        .expect("usage: profile_step DATA [--preset P] ...");
+    let preset: String = arg(&args, "--preset", "cpu".to_string());
+    let batch: usize = arg(&args, "--batch", 8);
+    let steps: usize = arg(&args, "--steps", 10);
+    let threads: i32 = arg(&args, "--threads", 2);
+    let precision: Precision = arg(&args, "--precision", Precision::Fp32);
+    tch::set_num_threads(threads);
+    gascn_core::memory::reuse_freed_memory();
+    let cfg = ModelConfig::preset(&preset)?;
+    let vs = VarStore::new(Device::Cpu);
+    let mut model = Gascn::new(&vs.root(), &cfg)?;
+    model.set_precision(precision);
+    let weights: String = arg(&args, "--weights", String::new());
+    let mut vs = vs;
+    if !weights.is_empty() {
+        vs.load(&weights).map_err(gascn_core::Error::from)?;
+    }
+    let params = vs.trainable_variables();
+    let mut moments: Vec<(Tensor, Tensor)> = params
+        .iter()
+        .map(|p| (p.zeros_like(), p.zeros_like()))
+        .collect();
+    let dataset = Dataset::open(data, Split::Train)?;
+    let loader = Loader::new(
+        &dataset,
+        LoaderConfig {
+            batch_size: batch,
+            shuffle: true,
+            seed: 0,
+            views: ViewChoice::Random,
+            frame: FrameMode::Partial,
+            up: None,
+            augment: Augment::TRAIN,
+            partial_points: Some(2048),
+            complete_points: None,
+            drop_last: true,
+        },
+    )?;
+    let loss_cfg = LossConfig {
+        alpha: gascn_core::train::AlphaSchedule::Constant(1.0),
+        ..LossConfig::default()
+    };
+    let mut times: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    let mut batches = loader.epoch(0);
+    if args.iter().any(|a| a == "--forward-only") {
+        // For `perf record`: nothing but the forward pass, without autograd.
+        let b = batches.next().expect("a batch")?;
+        let (flat, n) = b.stacked_partials()?;
+        let input = Tensor::from_slice(&flat).view([b.len() as i64, n as i64, 3]);
+        let t = Instant::now();
+        for _ in 0..steps {
+            tch::no_grad(|| model.forward(&input, None))?;
+        }
+        println!(
+            "forward: {:.1} ms",
+            t.elapsed().as_secs_f64() * 1e3 / steps as f64
+        );
+        return Ok(());
+    }
+    for s in 0..steps + 2 {
+        let mut lap = Instant::now();
+        let mut mark = |name: &'static str, times: &mut BTreeMap<&str, Vec<f64>>| {
+            let ms = lap.elapsed().as_secs_f64() * 1e3;
+            lap = Instant::now();
+            if s >= 2 {
+                times.entry(name).or_default().push(ms);
+            }
+        };
+        let b = batches.next().expect("enough batches")?;
+        let (flat, n) = b.stacked_partials()?;
+        let input = Tensor::from_slice(&flat).view([b.len() as i64, n as i64, 3]);
+        let (flat, m) = b.stacked_completes()?;
+        let gt = Tensor::from_slice(&flat).view([b.len() as i64, m as i64, 3]);
+        mark("1 data", &mut times);
+        let latent = model.encode(&input, None)?;
+        mark("2 encoder", &mut times);
+        let out = model.decode(&latent)?;
+        mark("3 decoder", &mut times);
+        let _ = nearest_indices(&out.fine, &gt, NeighbourSearch::Auto)?;
+        let _ = nearest_indices(&out.coarse, &gt, NeighbourSearch::Auto)?;
+        mark("4a loss: search only (repeated in 4b)", &mut times);
+        let parts = completion_loss(&out.coarse, &out.fine, &gt, &loss_cfg, 0)?;
+        mark("4b loss", &mut times);
+        for p in &params {
+            let mut p = p.shallow_clone();
+            p.zero_grad();
+        }
+        parts.total.backward();
+        mark("5 backward", &mut times);
+        tch::no_grad(|| -> gascn_core::Result<()> {
+            // The trainer's Adam (bias correction left out: same op count).
+            for (p, (m, v)) in params.iter().zip(moments.iter_mut()) {
+                let g = p.grad();
+                let _ = m.f_mul_scalar_(0.9)?;
+                let _ = m.f_add_(&g.f_mul_scalar(0.1)?)?;
+                let _ = v.f_mul_scalar_(0.999)?;
+                let _ = v.f_add_(&g.f_mul(&g)?.f_mul_scalar(0.001)?)?;
+                let d = v.f_sqrt()?.f_add_scalar(1e-8)?;
+                let _ = p
+                    .shallow_clone()
+                    .f_sub_(&m.f_div(&d)?.f_mul_scalar(1e-4)?)?;
+            }
+            Ok(())
+        })?;
+        mark("6 adam", &mut times);
+        tch::no_grad(|| -> gascn_core::Result<()> {
+            let _ = knn_graph(&input, &vec![input.size()[1]; b.len()], cfg.k)?;
+            mark("7 knn graph of the input (inside 2)", &mut times);
+            let m = out.coarse.size()[1];
+            let _ = knn_graph(&out.coarse, &vec![m; b.len()], cfg.coarse_k)?;
+            mark("8 knn graph of the coarse points (inside 3)", &mut times);
+            let _ = model.forward(&input, None)?;
+            mark("9 forward without autograd", &mut times);
+            let host = |t: &Tensor| -> Vec<[f32; 3]> {
+                let v =
+                    Vec::<f32>::try_from(&t.get(0).contiguous().view([-1])).expect("a float cloud");
+                v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+            };
+            let (f0, g0) = (host(&out.fine), host(&gt));
+            mark("(copy out)", &mut times);
+            let nn = gascn_core::knn::nearest(&f0, &g0)?;
+            if s == 2 {
+                let mut d = nn.distances.clone();
+                d.sort_by(f64::total_cmp);
+                let q = |p: f64| d[((d.len() - 1) as f64 * p) as usize];
+                let (lo, hi) = g0
+                    .iter()
+                    .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                        (
+                            [0, 1, 2].map(|i| lo[i].min(p[i])),
+                            [0, 1, 2].map(|i| hi[i].max(p[i])),
+                        )
+                    });
+                println!("fine→gt distance quantiles 10/50/90/99 %: {:.4} {:.4} {:.4} {:.4}; gt box {lo:?}..{hi:?}", q(0.1), q(0.5), q(0.9), q(0.99));
+            }
+            mark("(quantiles)", &mut times);
+            let _ = gascn_core::knn::nearest(&f0, &g0)?;
+            mark("10a nearest fine→gt, cloud 0, grid", &mut times);
+            let _ = gascn_core::knn::nearest(&g0, &f0)?;
+            mark("10b nearest gt→fine, cloud 0, grid", &mut times);
+            let _ = gascn_core::knn::KdIndex::build(&g0)?.nearest(&f0)?;
+            mark("10c nearest fine→gt, cloud 0, kd-tree", &mut times);
+            let _ = gascn_core::knn::KdIndex::build(&f0)?.nearest(&g0)?;
+            mark("10d nearest gt→fine, cloud 0, kd-tree", &mut times);
+            Ok(())
+        })?;
+    }
+    let mut total = 0.0;
+    println!("preset {preset}, batch {batch}, {threads} threads, {precision}, median of {steps} steps (ms):");
+    for (name, v) in &mut times {
+        let med = median(v);
+        if name.starts_with(['1', '2', '3', '5', '6']) || name.starts_with("4b") {
+            total += med;
+        }
+        println!("  {name:<48} {med:9.1}");
+    }
+    println!(
+        "  {:<48} {total:9.1}  → {:.1} samples/s",
+        "step (1+2+3+4b+5+6)",
+        batch as f64 / total * 1e3
+    );
+    Ok(())
+}

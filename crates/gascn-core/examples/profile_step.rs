@@ -50,11 +50,8 @@ fn main() -> gascn_core::Result<()> {
     if !weights.is_empty() {
         vs.load(&weights).map_err(gascn_core::Error::from)?;
     }
-    let params = vs.trainable_variables();
-    let mut moments: Vec<(Tensor, Tensor)> = params
-        .iter()
-        .map(|p| (p.zeros_like(), p.zeros_like()))
-        .collect();
+    let mut params = vs.trainable_variables();
+    let mut moments = gascn_core::train::zero_moments(&params)?;
     let dataset = Dataset::open(data, Split::Train)?;
     let loader = Loader::new(
         &dataset,
@@ -116,27 +113,17 @@ fn main() -> gascn_core::Result<()> {
         mark("4a loss: search only (repeated in 4b)", &mut times);
         let parts = completion_loss(&out.coarse, &out.fine, &gt, &loss_cfg, 0)?;
         mark("4b loss", &mut times);
-        for p in &params {
-            let mut p = p.shallow_clone();
+        for p in &mut params {
             p.zero_grad();
         }
         parts.total.backward();
         mark("5 backward", &mut times);
-        tch::no_grad(|| -> gascn_core::Result<()> {
-            // The trainer's Adam (bias correction left out: same op count).
-            for (p, (m, v)) in params.iter().zip(moments.iter_mut()) {
-                let g = p.grad();
-                let _ = m.f_mul_scalar_(0.9)?;
-                let _ = m.f_add_(&g.f_mul_scalar(0.1)?)?;
-                let _ = v.f_mul_scalar_(0.999)?;
-                let _ = v.f_add_(&g.f_mul(&g)?.f_mul_scalar(0.001)?)?;
-                let d = v.f_sqrt()?.f_add_scalar(1e-8)?;
-                let _ = p
-                    .shallow_clone()
-                    .f_sub_(&m.f_div(&d)?.f_mul_scalar(1e-4)?)?;
-            }
-            Ok(())
-        })?;
+        let adam = gascn_core::train::AdamConfig {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        };
+        gascn_core::train::adam_step(params.iter_mut(), &mut moments, 1e-4, &adam, s as u64 + 1)?;
         mark("6 adam", &mut times);
         tch::no_grad(|| -> gascn_core::Result<()> {
             let _ = knn_graph(&input, &vec![input.size()[1]; b.len()], cfg.k)?;

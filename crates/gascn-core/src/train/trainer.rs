@@ -43,6 +43,7 @@ use crate::io::{remove_stale_temps, write_atomic};
 use crate::model::checkpoint::{read_metadata, write_tensors};
 use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig};
 
+use super::adam::{adam_step, zero_moments, AdamConfig};
 use super::config::TrainConfig;
 use super::loss::completion_loss;
 
@@ -272,10 +273,8 @@ impl Trainer {
         };
         model.set_precision(config.precision);
         let params = trainable(&vs);
-        let moments = params
-            .iter()
-            .map(|(_, p)| Ok((p.f_zeros_like()?, p.f_zeros_like()?)))
-            .collect::<Result<Vec<_>>>()?;
+        let tensors: Vec<Tensor> = params.iter().map(|(_, p)| p.shallow_clone()).collect();
+        let moments = zero_moments(&tensors)?;
         let state = TrainState {
             seed: config.seed,
             ..TrainState::default()
@@ -442,26 +441,13 @@ impl Trainer {
     /// One Adam step with learning rate `lr`; `self.state.step` is the step number (≥ 1).
     fn adam(&mut self, lr: f64) -> Result<()> {
         let c = &self.run.train;
-        let (b1, b2, eps) = (c.beta1, c.beta2, c.eps);
-        let t = i32::try_from(self.state.step).unwrap_or(i32::MAX);
-        let bc1 = 1.0 - b1.powi(t);
-        let bc2 = 1.0 - b2.powi(t);
-        tch::no_grad(|| -> Result<()> {
-            for ((_, p), (m, v)) in self.params.iter_mut().zip(self.moments.iter_mut()) {
-                let g = p.grad();
-                if !g.defined() {
-                    continue;
-                }
-                let _ = m.f_mul_scalar_(b1)?;
-                let _ = m.f_add_(&g.f_mul_scalar(1.0 - b1)?)?;
-                let _ = v.f_mul_scalar_(b2)?;
-                let _ = v.f_add_(&g.f_mul(&g)?.f_mul_scalar(1.0 - b2)?)?;
-                let denom = v.f_div_scalar(bc2)?.f_sqrt()?.f_add_scalar(eps)?;
-                let update = m.f_div(&denom)?.f_mul_scalar(lr / bc1)?;
-                let _ = p.f_sub_(&update)?;
-            }
-            Ok(())
-        })
+        let cfg = AdamConfig {
+            beta1: c.beta1,
+            beta2: c.beta2,
+            eps: c.eps,
+        };
+        let params = self.params.iter_mut().map(|(_, p)| p);
+        adam_step(params, &mut self.moments, lr, &cfg, self.state.step)
     }
 
     fn step(&mut self, batch: &Batch, lr: f64, stop: &AtomicBool) -> Result<(f64, f64, f64, f64)> {

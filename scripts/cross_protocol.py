@@ -896,8 +896,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="checkpoint to evaluate, or 'bundled' (repeatable; default: the bundled model)")
     ap.add_argument("--delivered-args", default="", metavar="ARGS",
                     help="extra `gascn-cli complete` arguments of the delivered row, one string (write "
-                         "--delivered-args=--keep-input when it is one option); "
-                         "default none: the delivered output is the raw output")
+                         "--delivered-args=--up=z when it is one option); default none: "
+                         "`complete`'s defaults, i.e. the scan kept in the output (the raw row "
+                         "is `complete --raw`)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "cross-protocol", help="report folder")
     ap.add_argument("--cache", type=Path, default=None, help="test-set folder (default .cache/cross-protocol/full|quick)")
     ap.add_argument("--quick", action="store_true", help="a small set (7 objects × 2 views) for smoke tests")
@@ -931,13 +932,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows = ["partial"]
     for m, tag in zip(models, tags):
         raw = out / "completions" / tag / "raw"
-        run_complete(a.cli, cache / "views", raw, m, [], a.threads, log)
+        run_complete(a.cli, cache / "views", raw, m, ["--raw"], a.threads, log)
         comp_dirs[f"raw {tag}"] = raw
-        if delivered:
-            dl = out / "completions" / tag / "delivered"
-            run_complete(a.cli, cache / "views", dl, m, delivered, a.threads, log)
-        else:
-            dl = raw
+        # The delivered row is what a user gets: `complete` with its defaults (the scan kept
+        # in the output), plus --delivered-args.
+        dl = out / "completions" / tag / "delivered"
+        run_complete(a.cli, cache / "views", dl, m, delivered, a.threads, log)
         comp_dirs[f"delivered {tag}"] = dl
         rows += [f"raw {tag}", f"delivered {tag}"]
     rows.append(SURFACE_ROW)
@@ -947,7 +947,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     title = (f"Cross-protocol test set ({mode}: {n_obj} objects, {len(results)} views, set {manifest['fingerprint']})")
     notes = [
         f"Models: " + ", ".join(f"`{t}` = {m}" for t, m in zip(tags, models)) + ". Delivered row: "
-        + (f"`complete {a.delivered_args}`." if delivered else "the raw output (no --delivered-args)."),
+        + (f"`complete {a.delivered_args}`." if delivered else "`complete`'s defaults (scan kept)."),
         "Means over views. CD-L1 = ½(mean p→G + mean g→P), ÷ the ground truth's bounding-box diagonal (×1e3) "
         "and in metres (×1e3 = mm); F-score at 1 % of the diagonal and at 1 cm; '> 15 % diag': output points "
         "farther than 15 % of the diagonal from the ground truth; ÷/− partial: against the partial row "

@@ -172,7 +172,7 @@ class Completer:
         precision: str = "fp32",
         batch_size: int = 8,
         seed: int = 0,
-        keep_input: bool = False,
+        keep_input: bool = True,
     ) -> Completer: ...
     @property
     def name(self) -> str: ...

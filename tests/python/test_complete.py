@@ -54,7 +54,7 @@ def test_default_model_properties(completer: gascn.Completer) -> None:
 def test_signature_and_auto_device() -> None:
     assert str(inspect.signature(gascn.Completer)) == (
         "(model=None, device='auto', input_points=2048, up=None, precision='fp32', "
-        "batch_size=8, seed=0, keep_input=False)"
+        "batch_size=8, seed=0, keep_input=True)"
     )
     c = gascn.Completer(input_points=None, up=[0, 0, 2], batch_size=3, seed=7)
     assert c.device == "cpu" or c.device.startswith("cuda:")
@@ -62,9 +62,9 @@ def test_signature_and_auto_device() -> None:
     assert (c.batch_size, c.seed) == (3, 7)
 
 
-def test_keep_input_puts_the_scan_back_at_the_same_size(partial: NDArray[np.float32]) -> None:
-    raw = gascn.Completer(device="cpu").complete(partial)
-    kept = gascn.Completer(device="cpu", keep_input=True).complete(partial)
+def test_the_scan_is_kept_by_default_at_the_same_size(partial: NDArray[np.float32]) -> None:
+    raw = gascn.Completer(device="cpu", keep_input=False).complete(partial)
+    kept = gascn.Completer(device="cpu").complete(partial)
     assert kept.fine.shape == raw.fine.shape and kept.normals is not None
     assert kept.normals.shape == kept.fine.shape
     scan = {tuple(p) for p in partial.tolist()}

@@ -425,12 +425,12 @@ fn float64_scans_far_from_the_origin_complete_at_full_precision() {
 }
 
 #[test]
-fn keep_input_writes_the_scan_back_into_an_output_of_the_same_size() {
+fn by_default_the_scan_is_kept_in_an_output_of_the_same_size_and_raw_is_the_network_s() {
     let tmp = tempfile::tempdir().unwrap();
     let input = example();
     let raw = tmp.path().join("raw.ply");
     let kept = tmp.path().join("kept.ply");
-    for (out, extra) in [(&raw, None), (&kept, Some("--keep-input"))] {
+    for (out, extra) in [(&raw, Some("--raw")), (&kept, None)] {
         let mut args = vec![
             "complete",
             input.to_str().unwrap(),

@@ -127,10 +127,10 @@ impl Completer {
     #[pyo3(
         signature = (
             model = None, device = "auto", input_points = Some(2048), up = None,
-            precision = "fp32", batch_size = 8, seed = 0, keep_input = false
+            precision = "fp32", batch_size = 8, seed = 0, keep_input = true
         ),
         text_signature = "(model=None, device='auto', input_points=2048, up=None, \
-                          precision='fp32', batch_size=8, seed=0, keep_input=False)"
+                          precision='fp32', batch_size=8, seed=0, keep_input=True)"
     )]
     #[allow(clippy::too_many_arguments)]
     fn new(

@@ -56,7 +56,7 @@ pub(super) fn complete(a: &CompleteArgs) -> Result<std::process::ExitCode> {
         precision: a.precision.parse()?,
         batch_size: a.batch,
         seed: 0,
-        keep_input: a.keep_input,
+        keep_input: !a.raw,
     };
     let completer = super::load_completer(a.model.as_deref(), options)?;
     if let Some(n) = a.points {

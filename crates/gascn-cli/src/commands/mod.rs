@@ -168,10 +168,11 @@ struct CompleteArgs {
     /// Write this many of the fine points (a seeded uniform subset; default all).
     #[arg(long, value_name = "N")]
     points: Option<usize>,
-    /// Put the scan's own points back where it has returns: the output keeps its size, with
-    /// the network's points only where the scan saw nothing (default: the raw output).
+    /// Write the network's raw output. By default the scan's own points are put back where it
+    /// has returns (same output size, the network's points only where the scan saw nothing),
+    /// which is closer to the surface on every test protocol measured.
     #[arg(long)]
-    keep_input: bool,
+    raw: bool,
     /// Output format: ply, ply-ascii, pcd, pcd-ascii, npy, xyz (default: by -o's extension;
     /// ply for batch jobs).
     #[arg(long)]

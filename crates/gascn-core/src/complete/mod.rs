@@ -65,7 +65,9 @@ pub struct CompleterOptions {
     /// Put the observed points back: where the scan has returns, the output holds the scan's
     /// own points instead of the network's guess of them, at the same output size
     /// ([`merge_observed`], in the model's frame; observed points come back exactly as they
-    /// were given). Default false: the network's raw output.
+    /// were given). Default true: on the cross-protocol test set it lowers CD-L1/diag and
+    /// raises F@1 % diag in every group and protocol, for every model measured (MODEL_CARD.md);
+    /// false gives the network's raw output.
     pub keep_input: bool,
 }
 
@@ -78,7 +80,7 @@ impl Default for CompleterOptions {
             precision: Precision::Fp32,
             batch_size: 8,
             seed: 0,
-            keep_input: false,
+            keep_input: true,
         }
     }
 }

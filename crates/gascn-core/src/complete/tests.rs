@@ -312,14 +312,15 @@ fn float32_input_gives_a_float32_completion_and_batches_mix() {
 }
 
 #[test]
-fn keep_input_puts_the_scan_back_at_the_same_size_with_its_exact_coordinates() {
+fn the_scan_is_kept_by_default_at_the_same_size_with_its_exact_coordinates() {
     let options = CompleterOptions {
         device: "cpu".into(),
         ..CompleterOptions::default()
     };
-    let raw = Completer::default_model(options.clone()).unwrap();
-    let kept = Completer::default_model(CompleterOptions {
-        keep_input: true,
+    assert!(options.keep_input, "the default");
+    let kept = Completer::default_model(options.clone()).unwrap();
+    let raw = Completer::default_model(CompleterOptions {
+        keep_input: false,
         ..options
     })
     .unwrap();

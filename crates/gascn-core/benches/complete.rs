@@ -1,6 +1,6 @@
 //! End-to-end `Completer::complete` latency (one cloud) and `complete_batch` throughput on the
-//! CPU, for the `paper`, `small` and `pcn` (PCN's layout at paper sizes) presets, fp32 and
-//! bf16 — everything a user's call pays: normalisation, resampling to 2,048 points, the
+//! CPU, for the `cpu` (the default model's network in training, 16,384 points), `paper`,
+//! `small` and `pcn` (PCN's layout at paper sizes) presets, fp32 and bf16 — everything a user's call pays: normalisation, resampling to 2,048 points, the
 //! kd-tree graphs, the network and the map back. Random weights (speed does not depend on
 //! them).
 //!
@@ -53,7 +53,7 @@ fn bench(c: &mut Criterion) {
     let batch: Vec<&[Point3]> = (0..8).map(|_| &cloud[..]).collect();
     let mut g = c.benchmark_group("complete");
     g.sample_size(10);
-    for preset in ["paper", "small", "pcn"] {
+    for preset in ["cpu", "paper", "small", "pcn"] {
         for precision in [Precision::Fp32, Precision::Bf16] {
             let comp = completer(dir.path(), preset, precision);
             g.throughput(Throughput::Elements(1));

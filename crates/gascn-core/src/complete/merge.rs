@@ -8,7 +8,7 @@
 
 use crate::cloud::Point3;
 use crate::error::{Error, Result};
-use crate::knn::KdIndex;
+use crate::knn;
 
 /// A completion with the scan merged in.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,8 +57,8 @@ pub fn merge_observed(
             });
         }
     }
-    let fine_index = KdIndex::build(fine)?;
-    let scan_index = KdIndex::build(scan)?;
+    // The grid searches (knn::knn, knn::nearest; exact, same ties as the kd-tree): a
+    // per-query kd-tree here cost 20 ms of a 35 ms completion at 16,384 points.
     let radius = match radius {
         Some(r) if r.is_finite() && r > 0.0 => f64::from(r),
         Some(r) => {
@@ -67,12 +67,10 @@ pub fn merge_observed(
                 format!("{r} is not positive and finite"),
             ))
         }
-        None => 1.5 * median_spacing(fine, &fine_index)?,
+        None => 1.5 * median_spacing(fine)?,
     };
-    let to_scan = scan_index.nearest(fine)?;
-    let kept: Vec<usize> = (0..fine.len())
-        .filter(|&i| to_scan.distances[i] > radius)
-        .collect();
+    let seen = within_radius(fine, scan, radius)?;
+    let kept: Vec<usize> = (0..fine.len()).filter(|&i| !seen[i]).collect();
     let needed = fine.len() - kept.len();
     let fill = spread(scan.len(), needed, seed);
     let mut points: Vec<Point3> = kept.iter().map(|&i| fine[i]).collect();
@@ -83,7 +81,7 @@ pub fn merge_observed(
             let mut out: Vec<Point3> = kept.iter().map(|&i| n[i]).collect();
             if !fill.is_empty() {
                 let fill_points: Vec<Point3> = fill.iter().map(|&j| scan[j]).collect();
-                let to_fine = fine_index.nearest(&fill_points)?;
+                let to_fine = knn::nearest(&fill_points, fine)?;
                 out.extend(to_fine.indices.iter().map(|&i| n[i as usize]));
             }
             Some(out)
@@ -98,11 +96,90 @@ pub fn merge_observed(
 }
 
 /// The median distance from a point of `cloud` to its nearest other point.
-fn median_spacing(cloud: &[Point3], index: &KdIndex) -> Result<f64> {
+/// Whether each query has a target point within `radius` (Euclidean, in f64, inclusive).
+///
+/// A fixed-radius test, not a nearest search: most predicted points lie far from the scan
+/// (the side the sensor did not see), where a nearest search is at its slowest and its answer
+/// is not needed. Targets are binned in cells of side `radius`; a query looks at the 27 cells
+/// around its own. Falls back to the exact nearest search when that grid would be too large.
+fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec<bool>> {
+    crate::cloud::validate(target, "scan")?;
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in target {
+        for d in 0..3 {
+            lo[d] = lo[d].min(f64::from(p[d]));
+            hi[d] = hi[d].max(f64::from(p[d]));
+        }
+    }
+    let dims = [0, 1, 2].map(|d| ((hi[d] - lo[d]) / radius).floor() as usize + 1);
+    let cells = dims.iter().try_fold(1usize, |a, &n| a.checked_mul(n));
+    if cells.is_none_or(|c| c > 64 * target.len() + 4096) {
+        let nn = knn::nearest(query, target)?;
+        return Ok(nn.distances.iter().map(|&d| d <= radius).collect());
+    }
+    let cell = |p: &Point3| -> Option<[usize; 3]> {
+        let mut c = [0usize; 3];
+        for d in 0..3 {
+            let v = ((f64::from(p[d]) - lo[d]) / radius).floor();
+            if !(0.0..dims[d] as f64).contains(&v) {
+                return None;
+            }
+            c[d] = v as usize;
+        }
+        Some(c)
+    };
+    let linear = |c: [usize; 3]| c[0] + dims[0] * (c[1] + dims[1] * c[2]);
+    // Counting sort of the targets by cell.
+    let mut start = vec![0u32; dims[0] * dims[1] * dims[2] + 1];
+    let keys: Vec<usize> = target
+        .iter()
+        .map(|p| linear(cell(p).expect("inside its own bounds")))
+        .collect();
+    for &k in &keys {
+        start[k + 1] += 1;
+    }
+    for i in 1..start.len() {
+        start[i] += start[i - 1];
+    }
+    let mut fill = start.clone();
+    let mut sorted = vec![[0f32; 3]; target.len()];
+    for (p, &k) in target.iter().zip(&keys) {
+        sorted[fill[k] as usize] = *p;
+        fill[k] += 1;
+    }
+    let hit = |q: &Point3| -> bool {
+        // The query's cell, clamped one cell outside the grid: beyond that no target is
+        // within one cell side.
+        let mut c = [0i64; 3];
+        for d in 0..3 {
+            let v = ((f64::from(q[d]) - lo[d]) / radius).floor();
+            if v < -1.0 || v > dims[d] as f64 {
+                return false;
+            }
+            c[d] = v as i64;
+        }
+        let range = |d: usize| (c[d] - 1).max(0)..=(c[d] + 1).min(dims[d] as i64 - 1);
+        for z in range(2) {
+            for y in range(1) {
+                for x in range(0) {
+                    let k = linear([x as usize, y as usize, z as usize]);
+                    let pts = &sorted[start[k] as usize..start[k + 1] as usize];
+                    if pts.iter().any(|t| knn::dist_f64(q, t) <= radius) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    };
+    Ok(query.iter().map(hit).collect())
+}
+
+fn median_spacing(cloud: &[Point3]) -> Result<f64> {
     if cloud.len() < 2 {
         return Ok(f64::MIN_POSITIVE);
     }
-    let nn = index.knn(cloud, 2)?;
+    let nn = knn::knn(cloud, 2, &knn::KnnOptions { include_self: true })?;
     let mut d: Vec<f32> = (0..cloud.len()).map(|i| nn.row(i).1[1].sqrt()).collect();
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable_by(mid, f32::total_cmp);
@@ -160,6 +237,39 @@ mod tests {
             m,
             merge_observed(&fine, Some(&normals), &scan, None, 3).unwrap()
         );
+    }
+
+    /// The fixed-radius test against brute force, on random clouds at several radii (the grid
+    /// and its fallback), points on cell borders included.
+    #[test]
+    fn within_radius_matches_brute_force() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut cloud = |n: usize, s: f32| -> Vec<Point3> {
+            (0..n)
+                .map(|_| [0, 1, 2].map(|_| rng.random_range(-s..s)))
+                .collect()
+        };
+        let (q, t) = (cloud(3000, 1.2), cloud(700, 1.0));
+        let mut lattice: Vec<Point3> = (0..64)
+            .map(|i| {
+                [
+                    (i % 4) as f32 * 0.25,
+                    ((i / 4) % 4) as f32 * 0.25,
+                    (i / 16) as f32 * 0.25,
+                ]
+            })
+            .collect();
+        lattice.push([0.125, 0.125, 0.125]);
+        for (q, t) in [(&q, &t), (&lattice, &lattice[..10].to_vec())] {
+            for radius in [0.25, 0.05, 0.3, 1e-6] {
+                let got = within_radius(q, t, radius).unwrap();
+                for (i, p) in q.iter().enumerate() {
+                    let want = t.iter().any(|s| knn::dist_f64(p, s) <= radius);
+                    assert_eq!(got[i], want, "point {i} at radius {radius}");
+                }
+            }
+        }
     }
 
     #[test]

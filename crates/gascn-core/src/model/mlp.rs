@@ -11,7 +11,11 @@ use tch::{nn, Kind, Tensor};
 /// tch's `leaky_relu` fixes the slope at 0.01, so this is libtorch's PReLU with a constant
 /// one-element weight: one fused kernel forward and one backward (the equivalent
 /// `max(x, slope·x)` costs a multiply and a max forward and four passes over the tensor
-/// backward, a quarter of a training step at 16,384 points). In fp32 the values are identical
+/// backward, a quarter of a training step at 16,384 points). Still ~35 ms per `cpu`-preset
+/// step above libtorch's own `leaky_relu(x, slope)` (its backward also computes the weight's
+/// gradient; benches/twin.py --profile), which tch does not expose; `x · mask` with the mask
+/// built without gradient was measured too and is no faster (a cheaper backward, a dearer
+/// forward). In fp32 the values are identical
 /// (both compute `slope·x` by one f32 multiply); in bf16 the slope itself is rounded to bf16
 /// (0.2 → 0.2002), a difference far below bf16's own rounding of the activations.
 ///

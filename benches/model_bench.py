@@ -26,6 +26,8 @@ def gascn_run(exe: Path, preset: str, precision: str, a: argparse.Namespace) -> 
            "--steps", str(a.steps), "--infer-reps", str(a.infer_reps), "--threads", str(a.threads)]
     if a.data:
         cmd += ["--data", str(a.data)]
+    if preset in a.weights:
+        cmd += ["--weights", a.weights[preset]]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -34,9 +36,13 @@ def twin_run(preset: str, precision: str, a: argparse.Namespace, tmp: Path) -> d
     path = tmp / f"twin-{preset}-{precision}.json"
     cmd = [sys.executable, str(ROOT / "benches" / "twin.py"), "--preset", preset,
            "--precision", precision, "--batch", str(a.batch), "--reps", str(a.steps),
-           "--infer-reps", str(a.infer_reps), "--threads", str(a.threads), "--json", str(path)]
+           "--infer-reps", str(a.infer_reps), "--threads", str(a.threads), "--json", str(path),
+           # The same heap settings as gascn's memory::reuse_freed_memory: like for like.
+           "--malloc", "reuse"]
     if a.data:
         cmd += ["--data", str(a.data)]
+    if preset in a.weights:
+        cmd += ["--weights", a.weights[preset]]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return json.loads(path.read_text())["summary"][0]
 
@@ -57,6 +63,9 @@ def main() -> int:
     ap.add_argument("--presets", default="cpu,paper,pcn")
     ap.add_argument("--precisions", default="fp32,bf16")
     ap.add_argument("--data", type=Path, help="a PCN-layout dataset (default: synthetic clouds)")
+    ap.add_argument("--weights", action="append", default=[], metavar="PRESET=CKPT",
+                    help="start PRESET from these gascn weights on both sides (default for cpu: "
+                         "models/training/gascn-cpu-mixed.safetensors when present)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--steps", type=int, default=10, help="timed training steps")
     ap.add_argument("--infer-reps", type=int, default=30)
@@ -64,12 +73,18 @@ def main() -> int:
     ap.add_argument("--exe", type=Path, default=ROOT / "target" / "release" / "examples" / "bench_model")
     ap.add_argument("--json", type=Path, default=ROOT / "bench-results" / "model.json")
     a = ap.parse_args()
+    a.weights = dict(w.split("=", 1) for w in a.weights)
+    trained = ROOT / "models" / "training" / "gascn-cpu-mixed.safetensors"
+    if "cpu" not in a.weights and trained.is_file():
+        a.weights["cpu"] = str(trained)
     a.json.parent.mkdir(parents=True, exist_ok=True)
     results = []
     lines = [
         f"batch {a.batch} for training (forward, exact Chamfer-L1 loss, backward, Adam), "
         f"{a.threads} threads; inference = one forward without autograd. Median (p90) of "
-        f"{a.steps} steps / {a.infer_reps} calls.",
+        f"{a.steps} steps / {a.infer_reps} calls. Inputs: "
+        f"{a.data or 'synthetic spheres'}; weights: "
+        f"{', '.join(f'{k} {v}' for k, v in a.weights.items()) or 'initial'} (others initial).",
         "",
         "| preset | precision | training samples/s, twin | gascn | gascn ÷ twin | one cloud ms "
         "(median / p90), twin | gascn | twin ÷ gascn | batch-8 clouds/s, twin | gascn |",

@@ -11,7 +11,7 @@
 //! Prints one JSON object: medians, p90, min (ms) and samples/s.
 //!
 //! `cargo run --release -p gascn-core --example bench_model -- --preset cpu --precision fp32
-//!  [--data DIR] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]`
+//!  [--data DIR] [--weights CKPT] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]`
 
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
 use gascn_core::data::{Augment, Dataset, FrameMode, Loader, LoaderConfig, Split, ViewChoice};
@@ -91,8 +91,14 @@ fn main() -> gascn_core::Result<()> {
     gascn_core::memory::reuse_freed_memory();
 
     let cfg = ModelConfig::preset(&preset)?;
-    let vs = VarStore::new(Device::Cpu);
+    let mut vs = VarStore::new(Device::Cpu);
     let mut model = Gascn::new(&vs.root(), &cfg)?;
+    let weights: String = arg(&args, "--weights", String::new());
+    if !weights.is_empty() {
+        // Trained weights: the loss's neighbour search depends on how far the predictions
+        // are from the surface (at initialisation it is an order of magnitude slower).
+        vs.load(&weights).map_err(gascn_core::Error::from)?;
+    }
     model.set_precision(precision);
     let mut params = vs.trainable_variables();
     let mut moments = zero_moments(&params)?;
@@ -144,6 +150,7 @@ fn main() -> gascn_core::Result<()> {
             "threads": threads,
             "batch": batch,
             "data": if data.is_empty() { "synthetic".to_string() } else { data },
+            "weights": if weights.is_empty() { "init".to_string() } else { weights },
             "fine_points": cfg.fine_points(),
             "parameters": gascn_core::model::parameter_count(&vs),
             "train_step_ms": {"median": med, "p90": p90, "min": min},

@@ -14,19 +14,14 @@
 //!  [--data DIR] [--weights CKPT] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]`
 
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
-use gascn_core::data::{Augment, Dataset, FrameMode, Loader, LoaderConfig, Split, ViewChoice};
+use gascn_core::data::{Augment, Dataset, Loader, Split};
 use gascn_core::model::{Gascn, ModelConfig, Precision};
 use gascn_core::train::{adam_step, zero_moments, AdamConfig};
+mod common;
+
+use common::arg;
 use std::time::Instant;
 use tch::{nn::VarStore, Device, Kind, Tensor};
-
-fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 /// `(median, p90, min)` of `ms`.
 fn stats(ms: &mut [f64]) -> (f64, f64, f64) {
@@ -54,18 +49,7 @@ fn batch_from(data: &str, b: usize) -> gascn_core::Result<(Tensor, Tensor)> {
     let dataset = Dataset::open(data, Split::Train)?;
     let loader = Loader::new(
         &dataset,
-        LoaderConfig {
-            batch_size: b,
-            shuffle: true,
-            seed: 0,
-            views: ViewChoice::Random,
-            frame: FrameMode::Partial,
-            up: None,
-            augment: Augment::NONE,
-            partial_points: Some(2048),
-            complete_points: Some(16384),
-            drop_last: true,
-        },
+        common::train_loader(b, Augment::NONE, Some(16384)),
     )?;
     let batch = loader.epoch(0).next().expect("a batch")?;
     let (p, n) = batch.stacked_partials()?;

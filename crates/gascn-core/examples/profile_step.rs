@@ -7,22 +7,17 @@
 //!  [--batch 8] [--steps 10] [--threads 2] [--precision fp32]`
 
 use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
-use gascn_core::data::{Augment, FrameMode, Loader, LoaderConfig, ViewChoice};
+use gascn_core::data::{Augment, Loader};
 use gascn_core::data::{Dataset, Split};
 use gascn_core::model::graph::knn_graph;
 use gascn_core::model::{Gascn, ModelConfig, Precision};
 use gascn_core::train::{completion_loss, LossConfig};
+mod common;
+
+use common::arg;
 use std::collections::BTreeMap;
 use std::time::Instant;
 use tch::{nn::VarStore, Device, Tensor};
-
-fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -53,21 +48,7 @@ fn main() -> gascn_core::Result<()> {
     let mut params = vs.trainable_variables();
     let mut moments = gascn_core::train::zero_moments(&params)?;
     let dataset = Dataset::open(data, Split::Train)?;
-    let loader = Loader::new(
-        &dataset,
-        LoaderConfig {
-            batch_size: batch,
-            shuffle: true,
-            seed: 0,
-            views: ViewChoice::Random,
-            frame: FrameMode::Partial,
-            up: None,
-            augment: Augment::TRAIN,
-            partial_points: Some(2048),
-            complete_points: None,
-            drop_last: true,
-        },
-    )?;
+    let loader = Loader::new(&dataset, common::train_loader(batch, Augment::TRAIN, None))?;
     let loss_cfg = LossConfig {
         alpha: gascn_core::train::AlphaSchedule::Constant(1.0),
         ..LossConfig::default()

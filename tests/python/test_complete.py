@@ -36,7 +36,7 @@ def extent(points: NDArray[np.float32]) -> float:
 
 
 def test_default_model_properties(completer: gascn.Completer) -> None:
-    assert completer.name == "gascn-small-default"
+    assert completer.name == "gascn-cpu-default"
     assert completer.device == "cpu"
     cfg = completer.config
     assert isinstance(cfg, dict) and cfg is not completer.config  # a fresh dict each time
@@ -46,7 +46,7 @@ def test_default_model_properties(completer: gascn.Completer) -> None:
     assert completer.input_points == 2048 and completer.up is None
     assert completer.precision == "fp32" and completer.batch_size == 8 and completer.seed == 0
     assert repr(completer) == (
-        "Completer(model='gascn-small-default', device='cpu', input_points=2048, up=None, "
+        "Completer(model='gascn-cpu-default', device='cpu', input_points=2048, up=None, "
         "precision='fp32', batch_size=8, seed=0)"
     )
 

@@ -261,7 +261,7 @@ def test_killed_job_resumes(
     assert 3 <= len(done) < total
     # What the killed job left is whole: every output file parses with every point.
     for p in done:
-        assert len(gascn.read_point_cloud(p)) == 4096
+        assert len(gascn.read_point_cloud(p)) == 16384
     assert main(["complete", str(big), str(out), "--json"]) == 1
     summary = json.loads(capsys.readouterr().out)
     assert summary["skipped"] == len(done) and summary["completed"] == total - len(done)
@@ -350,8 +350,17 @@ def test_float64_scans_keep_full_precision(
     for name, shift in shifts.items():
         far = gascn.read_point_cloud(out / f"{name}.ply").points
         assert far.dtype == np.float64, name
-        # float32 would be off by up to 0.03 (1e6) or 0.5 (1e7).
-        np.testing.assert_allclose(far - shift, here, rtol=0, atol=1e-5, err_msg=name)
+        # float32 would be off by up to 0.03 (1e6) or 0.5 (1e7). Compared as clouds, not row by
+        # row: the shifted input reaches the network different in the last bit (it is centred
+        # in float64 before the cast), and a predicted point on the edge of the merge radius can
+        # then flip between kept and replaced, which moves every later row by one.
+        assert len(far) == len(here), name
+        for a, b in [(far - shift, here), (here, far - shift)]:
+            d, _ = gascn.nearest(a, b)
+            # The network's float32 arithmetic moves the points by ~1e-6 (metres); a flipped
+            # point's counterpart is a neighbour (the output's spacing, a few mm).
+            spread = (name, np.quantile(d, [0.5, 0.99, 1.0]))
+            assert np.mean(d <= 1e-5) > 0.99 and d.max() < 5e-3, spread
     # Scoring float64 predictions against float32 ground truth (one group-by) works too.
     gt = tmp_path / "gt" / "cat"
     gt.mkdir(parents=True)

@@ -91,7 +91,7 @@ fn one_scan_with_normals_coarse_and_picture() {
     assert_eq!(v["input_points"].as_u64().unwrap() as usize, partial.len());
     let done = read_point_cloud(&out).unwrap();
     assert_eq!(v["output_points"].as_u64().unwrap() as usize, done.len());
-    assert!(done.len() >= 4096);
+    assert!(done.len() >= 16_384);
     let normals = done.normals.as_ref().expect("normals written");
     assert!(normals
         .iter()
@@ -316,7 +316,7 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "ply"))
     {
-        assert_eq!(read_point_cloud(p).unwrap().len(), 4096, "{}", p.display());
+        assert_eq!(read_point_cloud(p).unwrap().len(), 16_384, "{}", p.display());
     }
     // Temporary files of a dead writer beside an output that is done, and of a live one
     // (this test process, as if a second job were writing) beside one to do.

@@ -93,7 +93,7 @@ impl Completion {
 /// Args:
 ///     model: path (``str`` or ``os.PathLike``) of a ``.safetensors`` checkpoint written by
 ///         ``gascn-cli train``; None loads the default model bundled with gascn
-///         (``gascn-small-default``, see ``MODEL_CARD.md``).
+///         (``gascn-cpu-default``: 16,384 points with normals, see ``MODEL_CARD.md``).
 ///     device: ``"auto"`` (CUDA when libtorch sees a GPU, else the CPU), ``"cpu"``,
 ///         ``"cuda"`` or ``"cuda:N"``.
 ///     input_points: resample every cloud to this many points before the network (the
@@ -164,7 +164,7 @@ impl Completer {
         Ok(Completer { inner })
     }
 
-    /// str: the checkpoint's path as given, or ``"gascn-small-default"`` for the bundled
+    /// str: the checkpoint's path as given, or ``"gascn-cpu-default"`` for the bundled
     /// model.
     #[getter]
     fn name(&self) -> &str {

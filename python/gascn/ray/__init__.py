@@ -656,8 +656,10 @@ def _keyed(batch: Batch, *, key: Callable[[str], str], role: str) -> Batch:
         "key": np.array([key(p) for p in paths], dtype=object),
         "role": np.array([role] * len(paths), dtype=object),
         "path": np.array(paths, dtype=object),
-        # float64 for every row: predictions and ground truths meet in one column.
-        "points": [_positions(p) for p in batch[column]],
+        # Predictions and ground truths meet in one column, and Ray would type a batch of
+        # equal-sized clouds as a fixed-shape tensor ([16384, 3] here, [4096, 3] there) that
+        # the shuffle cannot concatenate: the positions travel as raw float64 bytes instead.
+        "points": np.array([_positions(p).tobytes() for p in batch[column]], dtype=object),
         "error": np.array(errors, dtype=object),
     }
 
@@ -666,7 +668,7 @@ def _score_group(group: Batch, *, tau: float) -> Batch:
     keys = [str(k) for k in group["key"]]
     roles = [str(r) for r in group["role"]]
     errors = [str(e) for e in group["error"]]
-    points = list(group["points"])
+    points = [np.frombuffer(bytes(b), dtype=np.float64).reshape(-1, 3) for b in group["points"]]
     key = keys[0] if keys else ""
     gts = [i for i, r in enumerate(roles) if r == "gt"]
     preds = [i for i, r in enumerate(roles) if r == "pred"]

@@ -319,7 +319,7 @@ struct EvalArgs {
     #[arg(long, value_parser = ["partial"])]
     baseline: Option<String>,
     /// Points of the baseline's output.
-    #[arg(long, default_value_t = 4096)]
+    #[arg(long, default_value_t = 16_384)]
     points: usize,
     /// Split: train, val or test.
     #[arg(long, default_value = "test")]

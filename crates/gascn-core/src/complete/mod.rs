@@ -39,11 +39,13 @@ use crate::error::{Error, Result};
 use crate::model::checkpoint::{load_checkpoint, load_checkpoint_bytes, read_metadata_bytes};
 use crate::model::{Gascn, ModelConfig, Precision};
 
-/// The bundled default model: the `small` preset trained on procedural shapes and the YCB
-/// development meshes (see `MODEL_CARD.md` at the repository root).
-pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/gascn-small-default.safetensors");
+/// The bundled default model: the `cpu` preset (1,024 coarse points, 16,384 fine points with
+/// a unit normal each, 2.48M parameters) trained on procedural shapes and 33 of the YCB
+/// development meshes under randomised camera protocols (`scripts/train-default`; accuracy per
+/// group and how it was trained in `MODEL_CARD.md` at the repository root).
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/gascn-cpu-default.safetensors");
 /// The name of [`DEFAULT_MODEL`] in messages.
-pub const DEFAULT_MODEL_NAME: &str = "gascn-small-default";
+pub const DEFAULT_MODEL_NAME: &str = "gascn-cpu-default";
 
 /// How a [`Completer`] prepares clouds and runs the network.
 #[derive(Debug, Clone, PartialEq)]

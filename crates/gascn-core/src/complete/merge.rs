@@ -25,14 +25,24 @@ pub struct Merged {
     pub source: Vec<usize>,
 }
 
-/// Replaces the predicted points that lie on the observed surface by observed points.
+/// The default merge radius in units of the prediction's median point spacing.
+///
+/// Predicted points near the scan are the network's guess of a surface the sensor measured;
+/// they are less precise than the measurement, so a wide band is handed to the scan. Chosen on
+/// the training data's validation split (132 mixed-protocol views, `gascn-cpu-default` after
+/// session 2; the test set played no part): F@1 % of the diagonal 0.426 at 1.5 spacings
+/// (the first default, "closer than the prediction's own resolution"), 0.483 at 3, 0.507 at 6,
+/// 0.494 at 10, 0.470 at 16; CD-L1/diag ×1e3 18.70, 18.04, 17.07, 16.89, 18.01. Beyond ~10 the
+/// scan's points pile up where the prediction would have filled the seam.
+pub const COVERED_SPACINGS: f64 = 6.0;
+
+/// Replaces the predicted points that lie on or near the observed surface by observed points.
 ///
 /// A predicted point is dropped when a scan point lies within `radius` of it (the scan covers
 /// that spot); the dropped count is then refilled with scan points, chosen evenly over the scan
 /// by a seeded shuffle (with repetition only when the scan has fewer points than are needed).
-/// `radius = None` uses 1.5 × the median spacing of the prediction (its distance to its
-/// nearest predicted neighbour), so "covered" means "closer than the prediction's own
-/// resolution". Deterministic for a seed.
+/// `radius = None` uses [`COVERED_SPACINGS`] × the median spacing of the prediction (its
+/// distance to its nearest predicted neighbour). Deterministic for a seed.
 ///
 /// # Shapes
 /// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]` → `[N, 3]` (same N).
@@ -67,7 +77,7 @@ pub fn merge_observed(
                 format!("{r} is not positive and finite"),
             ))
         }
-        None => 1.5 * median_spacing(fine)?,
+        None => COVERED_SPACINGS * median_spacing(fine)?,
     };
     let seen = within_radius(fine, scan, radius)?;
     let kept: Vec<usize> = (0..fine.len()).filter(|&i| !seen[i]).collect();
@@ -221,9 +231,10 @@ mod tests {
         let m = merge_observed(&fine, Some(&normals), &scan, None, 3).unwrap();
         assert_eq!(m.points.len(), fine.len());
         assert_eq!(m.normals.as_ref().unwrap().len(), fine.len());
-        // Predicted points kept are the unseen right half (plus the seam within the radius).
-        assert!(m.predicted > 700 && m.predicted < 900, "{}", m.predicted);
-        assert!(m.points[..m.predicted].iter().all(|p| p[0] > 0.45));
+        // Predicted points kept are those farther than the radius (6 spacings) from the seen
+        // half: the last scan column is x = 19/39, so columns 25..40 (x ≥ 25/39) stay.
+        assert_eq!(m.predicted, 15 * 40);
+        assert!(m.points[..m.predicted].iter().all(|p| p[0] >= 25.0 / 39.0));
         let observed = &m.points[m.predicted..];
         assert!(observed.iter().all(|p| p[2] == 0.001 && p[0] < 0.5));
         // Refilled evenly: more slots (the seam column too) than scan points, so every scan

@@ -316,7 +316,12 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "ply"))
     {
-        assert_eq!(read_point_cloud(p).unwrap().len(), 16_384, "{}", p.display());
+        assert_eq!(
+            read_point_cloud(p).unwrap().len(),
+            16_384,
+            "{}",
+            p.display()
+        );
     }
     // Temporary files of a dead writer beside an output that is done, and of a live one
     // (this test process, as if a second job were writing) beside one to do.

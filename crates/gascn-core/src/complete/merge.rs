@@ -36,13 +36,23 @@ pub struct Merged {
 /// scan's points pile up where the prediction would have filled the seam.
 pub const COVERED_SPACINGS: f64 = 6.0;
 
+/// The least default merge radius, as a fraction of the prediction's bounding-box diagonal.
+///
+/// 16,384 points on a thin tool are so dense that 6 spacings is a narrow band, yet the
+/// prediction around the scanned blade or handle is as blurred as anywhere. On the validation
+/// split's 56 thin-tool views (the same model and views as [`COVERED_SPACINGS`]) the floor of
+/// 2 % took CD-L1/diag ×1e3 from 20.61 to 19.59 and F@1 % diag from 0.530 to 0.543 (3 %: 18.93
+/// / 0.517); on the other 124 views it changed neither by more than 0.1 / 0.003.
+pub const COVERED_DIAGONAL: f64 = 0.02;
+
 /// Replaces the predicted points that lie on or near the observed surface by observed points.
 ///
 /// A predicted point is dropped when a scan point lies within `radius` of it (the scan covers
 /// that spot); the dropped count is then refilled with scan points, chosen evenly over the scan
 /// by a seeded shuffle (with repetition only when the scan has fewer points than are needed).
 /// `radius = None` uses [`COVERED_SPACINGS`] × the median spacing of the prediction (its
-/// distance to its nearest predicted neighbour). Deterministic for a seed.
+/// distance to its nearest predicted neighbour), or [`COVERED_DIAGONAL`] × the prediction's
+/// bounding-box diagonal when that is larger. Deterministic for a seed.
 ///
 /// # Shapes
 /// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]` → `[N, 3]` (same N).
@@ -77,7 +87,7 @@ pub fn merge_observed(
                 format!("{r} is not positive and finite"),
             ))
         }
-        None => COVERED_SPACINGS * median_spacing(fine)?,
+        None => (COVERED_SPACINGS * median_spacing(fine)?).max(COVERED_DIAGONAL * diagonal(fine)),
     };
     let seen = within_radius(fine, scan, radius)?;
     let kept: Vec<usize> = (0..fine.len()).filter(|&i| !seen[i]).collect();
@@ -105,7 +115,21 @@ pub fn merge_observed(
     })
 }
 
-/// The median distance from a point of `cloud` to its nearest other point.
+/// The length of `cloud`'s axis-aligned bounding-box diagonal (0 for an empty cloud).
+fn diagonal(cloud: &[Point3]) -> f64 {
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in cloud {
+        for d in 0..3 {
+            lo[d] = lo[d].min(f64::from(p[d]));
+            hi[d] = hi[d].max(f64::from(p[d]));
+        }
+    }
+    if cloud.is_empty() {
+        return 0.0;
+    }
+    (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum::<f64>().sqrt()
+}
+
 /// Whether each query has a target point within `radius` (Euclidean, in f64, inclusive).
 ///
 /// A fixed-radius test, not a nearest search: most predicted points lie far from the scan
@@ -185,6 +209,7 @@ fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec
     Ok(query.iter().map(hit).collect())
 }
 
+/// The median distance from a point of `cloud` to its nearest other point.
 fn median_spacing(cloud: &[Point3]) -> Result<f64> {
     if cloud.len() < 2 {
         return Ok(f64::MIN_POSITIVE);
@@ -248,6 +273,21 @@ mod tests {
             m,
             merge_observed(&fine, Some(&normals), &scan, None, 3).unwrap()
         );
+    }
+
+    /// A dense thin part: 6 spacings would be a sliver, so the 2 %-of-diagonal floor sets the
+    /// band the scan takes over.
+    #[test]
+    fn dense_thin_parts_use_the_diagonal_floor() {
+        // 4,001 points on a unit segment (spacing 2.5e-4, diagonal 1: radius 0.02, not 0.0015).
+        let fine: Vec<Point3> = (0..=4000).map(|i| [i as f32 / 4000.0, 0.0, 0.0]).collect();
+        // The scan saw the left half, 0.01 to the side: within 0.02 of x ≤ 0.5 + √(0.02² − 0.01²).
+        let scan: Vec<Point3> = (0..=500).map(|i| [i as f32 / 1000.0, 0.01, 0.0]).collect();
+        let m = merge_observed(&fine, None, &scan, None, 1).unwrap();
+        let reach = 0.5 + (0.02f32 * 0.02 - 0.01 * 0.01).sqrt();
+        let want = fine.iter().filter(|p| p[0] > reach + 1e-4).count();
+        assert!(m.predicted.abs_diff(want) <= 1, "{} vs {want}", m.predicted);
+        assert!(m.points[..m.predicted].iter().all(|p| p[0] > reach - 1e-4));
     }
 
     /// The fixed-radius test against brute force, on random clouds at several radii (the grid

@@ -437,7 +437,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "init"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`, same network; the
     /// optimiser starts fresh): continue a model on new data or with a new recipe.
@@ -451,6 +451,10 @@ struct TrainArgs {
     /// Learning-rate decay GAMMA:EVERY — ×GAMMA every EVERY epochs [default: 0.7:40].
     #[arg(long, value_name = "GAMMA:EVERY")]
     lr_decay: Option<String>,
+    /// Linear learning-rate warm-up over the first STEPS steps (for --init: fresh Adam
+    /// moments would otherwise knock the trained weights back) [default: 0].
+    #[arg(long, value_name = "STEPS")]
+    lr_warmup: Option<u64>,
     /// Network preset: paper, bottle, cpu (16,384 points, sized for CPU training), small,
     /// tiny, pcn [default: small].
     #[arg(long, value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]

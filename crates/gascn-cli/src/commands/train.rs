@@ -65,6 +65,7 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
             Some(spec) => spec.parse()?,
             None => d.lr_decay,
         },
+        lr_warmup: a.lr_warmup.unwrap_or(d.lr_warmup),
         init: a.init.clone(),
         ..d
     })

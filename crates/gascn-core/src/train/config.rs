@@ -97,6 +97,12 @@ pub struct TrainConfig {
     /// Learning-rate decay (default ×0.7 every 40 epochs).
     #[serde(default)]
     pub lr_decay: LrDecay,
+    /// Linear learning-rate warm-up over the run's first this many steps (default 0: none).
+    /// For warm starts: Adam's first steps from zeroed moments move every weight by about
+    /// the learning rate whatever its gradient, which knocks a trained model back (measured:
+    /// validation CD-L1 ×1e3 41.7 → 48.0 after one epoch at 5e-4 without warm-up).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub lr_warmup: u64,
     /// Adam's β₁ (default 0.9).
     #[serde(default = "default_beta1")]
     pub beta1: f64,
@@ -145,6 +151,10 @@ pub struct TrainConfig {
     pub init: Option<std::path::PathBuf>,
 }
 
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
 fn default_model() -> ModelSpec {
     ModelSpec::Preset("small".into())
 }
@@ -190,6 +200,7 @@ impl Default for TrainConfig {
             batch_size: default_batch(),
             lr: default_lr(),
             lr_decay: LrDecay::default(),
+            lr_warmup: 0,
             beta1: default_beta1(),
             beta2: default_beta2(),
             eps: default_eps(),
@@ -217,6 +228,18 @@ impl TrainConfig {
                 .lr_decay
                 .gamma
                 .powi(i32::try_from(n).unwrap_or(i32::MAX))
+    }
+
+    /// The learning rate of step `step` (1-based) in epoch `epoch` (0-based): [`Self::lr_at`]
+    /// scaled by the warm-up, `min(1, step / lr_warmup)`.
+    #[must_use]
+    pub fn lr_at_step(&self, epoch: u64, step: u64) -> f64 {
+        let lr = self.lr_at(epoch);
+        if self.lr_warmup == 0 || step >= self.lr_warmup {
+            lr
+        } else {
+            lr * step as f64 / self.lr_warmup as f64
+        }
     }
 
     /// Checks every field.

@@ -655,7 +655,6 @@ impl Trainer {
         };
         'epochs: while self.state.epoch < epochs {
             let e = self.state.epoch;
-            let lr = self.run.train.lr_at(e);
             let skip = self.state.batch;
             let mut batches = loader.epoch(e).skip(skip);
             for i in skip..nb {
@@ -670,6 +669,7 @@ impl Trainer {
                     break;
                 };
                 let batch = batch?;
+                let lr = self.run.train.lr_at_step(e, step);
                 let (loss, coarse, fine, alpha) = self.step(&batch, lr, stop)?;
                 self.state.batch = i + 1;
                 let record = StepRecord {

@@ -262,6 +262,20 @@ fn config_round_trips_and_validates() {
     assert_eq!(minimal.model, ModelSpec::Preset("small".into()));
     assert!((minimal.lr_at(0) - 1e-4).abs() < 1e-15);
     assert!((minimal.lr_at(40) - 0.7e-4).abs() < 1e-15);
+    assert_eq!(minimal.lr_at_step(0, 1), minimal.lr_at(0));
+    let warm = TrainConfig {
+        lr_warmup: 100,
+        ..minimal.clone()
+    };
+    assert!((warm.lr_at_step(0, 25) - 0.25e-4).abs() < 1e-15);
+    assert!((warm.lr_at_step(0, 100) - 1e-4).abs() < 1e-15);
+    assert!((warm.lr_at_step(40, 5000) - 0.7e-4).abs() < 1e-15);
+    let text = serde_json::to_string(&warm).unwrap();
+    assert!(text.contains("\"lr_warmup\":100"), "{text}");
+    assert_eq!(serde_json::from_str::<TrainConfig>(&text).unwrap(), warm);
+    assert!(!serde_json::to_string(&minimal)
+        .unwrap()
+        .contains("lr_warmup"));
     let full = TrainConfig {
         model: ModelSpec::Config(Box::new(ModelConfig::tiny())),
         ..c.clone()

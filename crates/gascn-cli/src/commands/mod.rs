@@ -382,9 +382,16 @@ struct AblationArgs {
     /// Samples per step.
     #[arg(long, default_value_t = 32)]
     batch: usize,
-    /// Initial learning rate (decays ×0.7 every 40 epochs).
+    /// Initial learning rate (decays per --lr-decay).
     #[arg(long, default_value_t = 1e-4)]
     lr: f64,
+    /// Learning-rate decay GAMMA:EVERY — ×GAMMA every EVERY epochs, as `train`.
+    #[arg(long, value_name = "GAMMA:EVERY", default_value = "0.7:40")]
+    lr_decay: String,
+    /// Weight α of the fine-output loss term by step, as `train --alpha` (the default model's
+    /// recipe from scratch: ramp:0.1:1:1000).
+    #[arg(long, value_name = "SPEC", default_value = "pcn")]
+    alpha: String,
     /// Seed of the weights and of every data choice (the same for every variant).
     #[arg(long, default_value_t = 0)]
     seed: u64,

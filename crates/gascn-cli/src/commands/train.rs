@@ -262,6 +262,11 @@ pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
             epochs: a.epochs,
             batch_size: a.batch,
             lr: a.lr,
+            lr_decay: a.lr_decay.parse()?,
+            loss: gascn_core::train::LossConfig {
+                alpha: a.alpha.parse()?,
+                ..gascn_core::train::LossConfig::default()
+            },
             seed: a.seed,
             val_limit: Some(a.val_limit),
             partial_points: a.partial_points,

@@ -1,8 +1,13 @@
 //! End-to-end `Completer::complete` latency (one cloud) and `complete_batch` throughput on the
-//! CPU, for the `cpu` (the default model's network in training, 16,384 points), `paper`,
-//! `small` and `pcn` (PCN's layout at paper sizes) presets, fp32 and bf16 — everything a user's call pays: normalisation, resampling to 2,048 points, the
-//! kd-tree graphs, the network and the map back. Random weights (speed does not depend on
-//! them).
+//! CPU — everything a user's call pays: normalisation, resampling to 2,048 points, the kd-tree
+//! graphs, the network, the scan merged in and the map back.
+//!
+//! First the bundled default model on the bundled real scan (the YCB cup,
+//! `examples/data/065-c_cups_partial.pcd`), as `gascn-cli complete` runs it (scan kept) and
+//! raw: the merge's cost depends on where the predicted points lie, so this is the number
+//! for issue 13's latency bar. Then the `cpu` (the default model's network), `paper`,
+//! `small` and `pcn` (PCN's layout at paper sizes) presets with random weights, fp32 and
+//! bf16, raw (the network's speed does not depend on its weights).
 //!
 //! `cargo bench -p gascn-core --bench complete` (set `RAYON_NUM_THREADS`/`--threads` as the
 //! README's table says).
@@ -41,6 +46,7 @@ fn completer(dir: &std::path::Path, preset: &str, precision: Precision) -> Compl
             device: "cpu".into(),
             precision,
             batch_size: 8,
+            keep_input: false,
             ..CompleterOptions::default()
         },
     )
@@ -53,6 +59,25 @@ fn bench(c: &mut Criterion) {
     let batch: Vec<&[Point3]> = (0..8).map(|_| &cloud[..]).collect();
     let mut g = c.benchmark_group("complete");
     g.sample_size(10);
+    let cup = gascn_core::io::read_point_cloud(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../examples/data/065-c_cups_partial.pcd"),
+    )
+    .expect("the bundled scan");
+    let cup = cup.points;
+    for keep_input in [true, false] {
+        let comp = Completer::default_model(CompleterOptions {
+            device: "cpu".into(),
+            keep_input,
+            ..CompleterOptions::default()
+        })
+        .expect("the bundled model");
+        let name = if keep_input { "scan kept" } else { "raw" };
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(format!("default cup single {name}"), |b| {
+            b.iter(|| comp.complete(&cup).expect("complete"));
+        });
+    }
     for preset in ["cpu", "paper", "small", "pcn"] {
         for precision in [Precision::Fp32, Precision::Bf16] {
             let comp = completer(dir.path(), preset, precision);

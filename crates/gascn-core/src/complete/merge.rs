@@ -209,13 +209,23 @@ fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec
     Ok(query.iter().map(hit).collect())
 }
 
-/// The median distance from a point of `cloud` to its nearest other point.
+/// Query points of [`median_spacing`]'s estimate.
+const SPACING_SAMPLES: usize = 2048;
+
+/// The median distance from a point of `cloud` to its nearest other point, estimated from an
+/// evenly strided subset of at most [`SPACING_SAMPLES`] points (searched against the whole
+/// cloud). The exact median over 16,384 points cost 6 ms of a 23 ms completion; on the
+/// validation split the estimate changes no score by more than 0.02 (CD-L1/diag ×1e3) / 0.001
+/// (F@1 % diag).
 fn median_spacing(cloud: &[Point3]) -> Result<f64> {
     if cloud.len() < 2 {
         return Ok(f64::MIN_POSITIVE);
     }
-    let nn = knn::knn(cloud, 2, &knn::KnnOptions { include_self: true })?;
-    let mut d: Vec<f32> = (0..cloud.len()).map(|i| nn.row(i).1[1].sqrt()).collect();
+    let stride = cloud.len().div_ceil(SPACING_SAMPLES);
+    let sample: Vec<Point3> = cloud.iter().step_by(stride).copied().collect();
+    // k = 2: the first neighbour of a sampled point is itself (or an exact duplicate).
+    let nn = knn::knn_cross(&sample, cloud, 2)?;
+    let mut d: Vec<f32> = (0..sample.len()).map(|i| nn.row(i).1[1].sqrt()).collect();
     let mid = d.len() / 2;
     let (_, m, _) = d.select_nth_unstable_by(mid, f32::total_cmp);
     Ok(f64::from(*m).max(f64::MIN_POSITIVE))

@@ -424,6 +424,51 @@ fn bf16_training_runs_and_is_recorded() {
         .all(|t| t.kind() == tch::Kind::Float));
 }
 
+/// A warm start with a learning-rate warm-up: the weights come from the first run, the logged
+/// rate climbs linearly to --lr over --lr-warmup steps, and config.json records it.
+#[test]
+fn warm_start_with_lr_warmup() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let (first, second) = (tmp.path().join("first"), tmp.path().join("second"));
+    let d = data.to_str().unwrap();
+    let mut args = vec!["train", "--data", d, "--out", first.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "1", "--json"]);
+    args.extend_from_slice(TINY);
+    ok_json(&cli(&args));
+    let init = first.join("best.safetensors");
+    let mut args = vec!["train", "--data", d, "--out", second.to_str().unwrap()];
+    args.extend_from_slice(&[
+        "--epochs",
+        "3",
+        "--json",
+        "--alpha",
+        "1",
+        "--lr-warmup",
+        "4",
+    ]);
+    args.extend_from_slice(&["--init", init.to_str().unwrap()]);
+    args.extend_from_slice(TINY);
+    ok_json(&cli(&args));
+    let lrs: Vec<f64> = log(&second)
+        .iter()
+        .filter(|l| l["kind"] == "step")
+        .map(|l| l["lr"].as_f64().unwrap())
+        .collect();
+    let want = [2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3];
+    assert_eq!(lrs.len(), want.len(), "{lrs:?}");
+    assert!(
+        lrs.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12),
+        "{lrs:?}"
+    );
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("config.json")).unwrap())
+            .unwrap();
+    assert_eq!(cfg["train"]["lr_warmup"], 4);
+    assert_eq!(cfg["train"]["init"], init.to_str().unwrap());
+}
+
 #[test]
 fn ablation_trains_the_four_variants_and_plots_them() {
     let tmp = tempfile::tempdir().unwrap();

@@ -65,7 +65,7 @@ def main() -> int:
     ap.add_argument("--data", type=Path, help="a PCN-layout dataset (default: synthetic clouds)")
     ap.add_argument("--weights", action="append", default=[], metavar="PRESET=CKPT",
                     help="start PRESET from these gascn weights on both sides (default for cpu: "
-                         "models/training/gascn-cpu-mixed.safetensors when present)")
+                         "crates/gascn-core/models/gascn-cpu-default.safetensors, the bundled model)")
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--steps", type=int, default=10, help="timed training steps")
     ap.add_argument("--infer-reps", type=int, default=30)
@@ -74,7 +74,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=ROOT / "bench-results" / "model.json")
     a = ap.parse_args()
     a.weights = dict(w.split("=", 1) for w in a.weights)
-    trained = ROOT / "models" / "training" / "gascn-cpu-mixed.safetensors"
+    trained = ROOT / "crates" / "gascn-core" / "models" / "gascn-cpu-default.safetensors"
     if "cpu" not in a.weights and trained.is_file():
         a.weights["cpu"] = str(trained)
     a.json.parent.mkdir(parents=True, exist_ok=True)

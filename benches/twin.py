@@ -92,8 +92,8 @@ How to run
     .venv/bin/python benches/twin.py --preset paper --precision fp32 --bench train --reps 5
     .venv/bin/python benches/twin.py --preset cpu --profile --precision fp32,bf16 --top 15
     .venv/bin/python benches/twin.py --preset cpu --data zoo/default/data \
-        --weights models/training/gascn-cpu-mixed.safetensors   # real data, trained weights
-    .venv/bin/python benches/twin.py --crosscheck models/training/gascn-cpu-mixed.safetensors
+        --weights crates/gascn-core/models/gascn-cpu-default.safetensors   # real data, trained weights
+    .venv/bin/python benches/twin.py --crosscheck crates/gascn-core/models/gascn-cpu-default.safetensors
 
 Timing runs on the shared 2-core box: pause the training run and take the bench lock, e.g.
 ``flock /tmp/bench.lock -c 'kill -STOP $(cat /work/train.pid); trap "kill -CONT $(cat

@@ -1,7 +1,9 @@
 //! Forward and forward+backward timings of the network on the CPU, in fp32 and in bf16
 //! (see `gascn_core::model::precision`): `small` at batch 8 with 2,048-point inputs (a
 //! training step's network part), `paper` forward at batch 1 (single-cloud inference) and
-//! forward+backward at batch 4 (the paper's training batch).
+//! forward+backward at batch 4 (the paper's training batch); and `paper` bf16 forward at
+//! batch 1 after [`Gascn::freeze_for_inference`] (weights cast once, as `Completer` does) beside
+//! the per-call casts of the rows before it.
 //!
 //! `cargo bench -p gascn-core --bench model`
 
@@ -49,6 +51,11 @@ fn bench(c: &mut Criterion) {
             b.iter(|| step(&paper, &x4, &gt4));
         });
     }
+    // `paper` is in bf16 here (the loop's last precision).
+    paper.freeze_for_inference().expect("freeze");
+    g.bench_function("paper forward b1 n2048 bf16 frozen", |b| {
+        b.iter(|| tch::no_grad(|| paper.forward(&x1, None).expect("forward")));
+    });
     g.finish();
 }
 

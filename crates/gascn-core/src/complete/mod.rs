@@ -192,6 +192,8 @@ impl Completer {
         name: String,
     ) -> Result<Self> {
         model.set_precision(options.precision);
+        // A completer never trains: bf16 weights once, not on every call.
+        model.freeze_for_inference()?;
         Ok(Completer {
             inner: Mutex::new(Inner { model, _vs: vs }),
             config,

@@ -4,7 +4,7 @@
 use super::config::ModelConfig;
 use super::graph::{knn_graph, Graph};
 use super::mlp::{leaky_relu, Mlp, MlpConfig};
-use super::precision;
+use super::precision::{self, CastWeights};
 use crate::error::Result;
 use crate::grid::{self, GridConfig};
 use tch::{nn, Kind, Tensor};
@@ -198,5 +198,29 @@ impl AdaptiveGridDecoder {
             dense,
             fine,
         })
+    }
+}
+
+impl CastWeights for CoarseDecoder {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        self.fc.cast_weights(kind)
+    }
+}
+
+impl CastWeights for AdaptiveGridDecoder {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        self.coarse.cast_weights(kind)?;
+        self.gcn.lin.cast_weights(kind)?;
+        for m in [
+            &mut self.c_map,
+            &mut self.g_map,
+            &mut self.phi1,
+            &mut self.phi2,
+            &mut self.phi_sigma,
+            &mut self.refine,
+        ] {
+            m.cast_weights(kind)?;
+        }
+        Ok(())
     }
 }

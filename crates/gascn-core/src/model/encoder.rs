@@ -5,8 +5,9 @@ use super::config::{EncoderKind, ModelConfig};
 use super::gat::{Gat, GatConfig};
 use super::graph::{knn_graph, masked_max, Graph};
 use super::mlp::{Mlp, MlpConfig};
+use super::precision::CastWeights;
 use crate::error::Result;
-use tch::{nn, Tensor};
+use tch::{nn, Kind, Tensor};
 
 /// The graph encoder of §3.1. Variables under `gat/<i>`, `cart` (`M_θ1`), `fuse` (`M_θ2`).
 #[derive(Debug)]
@@ -179,6 +180,22 @@ impl Encoder {
         match self {
             Encoder::Gat(e) => e.forward(xyz, lengths, mask),
             Encoder::PointNet(e) => e.forward(xyz, mask),
+        }
+    }
+}
+
+impl CastWeights for Encoder {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        match self {
+            Encoder::Gat(e) => {
+                e.gat.iter_mut().try_for_each(|g| g.cast_weights(kind))?;
+                e.cart.cast_weights(kind)?;
+                e.fuse.cast_weights(kind)
+            }
+            Encoder::PointNet(e) => {
+                e.first.cast_weights(kind)?;
+                e.second.cast_weights(kind)
+            }
         }
     }
 }

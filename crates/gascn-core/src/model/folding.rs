@@ -5,9 +5,10 @@
 use super::config::ModelConfig;
 use super::decoder::CoarseDecoder;
 use super::mlp::{Mlp, MlpConfig};
+use super::precision::CastWeights;
 use crate::error::Result;
 use crate::grid::GridConfig;
-use tch::{nn, Tensor};
+use tch::{nn, Kind, Tensor};
 
 /// The folding decoder. Variables under `coarse` and `folding`.
 #[derive(Debug)]
@@ -57,5 +58,12 @@ impl FoldingDecoder {
         let feat = Tensor::f_cat(&[&grid, &centers], -1)?;
         let fine = centers.f_add(&self.folding.forward_with_globals(&feat, &[latent])?)?;
         Ok((coarse, fine))
+    }
+}
+
+impl CastWeights for FoldingDecoder {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        self.coarse.cast_weights(kind)?;
+        self.folding.cast_weights(kind)
     }
 }

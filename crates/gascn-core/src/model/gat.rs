@@ -5,7 +5,7 @@ use super::mlp::leaky_relu;
 use super::precision;
 use crate::error::Result;
 use serde::{Deserialize, Serialize};
-use tch::{nn, Tensor};
+use tch::{nn, Kind, Tensor};
 
 /// Configuration of a [`Gat`] layer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -84,5 +84,13 @@ impl Gat {
         let zj = graph.gather(&z)?; // [B, N, K, d]
         let agg = alpha.f_unsqueeze(2)?.f_matmul(&zj)?.f_squeeze_dim(2)?; // Σ_j α_ij z_j
         Ok((leaky_relu(&agg, self.negative_slope)?, alpha)) // Eq. 4
+    }
+}
+
+impl precision::CastWeights for Gat {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        // `w` feeds the bf16 matrix product; the attention vectors stay fp32.
+        self.w = precision::to_kind(&self.w, kind)?;
+        Ok(())
     }
 }

@@ -1,7 +1,7 @@
 //! The point-wise shared MLP `M_θ` of PointNet (§3.1.3): Linear layers over the last
 //! dimension, the same weights for every point, LeakyReLU between layers.
 
-use super::precision;
+use super::precision::{self, CastWeights};
 use crate::error::Result;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
@@ -179,6 +179,14 @@ impl Mlp {
         }
         // The chain may have run in bf16; what leaves an MLP is always fp32.
         precision::to_kind(&h, Kind::Float)
+    }
+}
+
+impl CastWeights for Mlp {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        self.layers
+            .iter_mut()
+            .try_for_each(|l| l.cast_weights(kind))
     }
 }
 

@@ -98,6 +98,26 @@ impl Gascn {
         self.precision = precision;
     }
 
+    /// Prepares the network for inference only in its precision: in bf16 the Linear weights
+    /// are cast once here instead of on every call (same outputs; fp32: nothing to do). The
+    /// network must not be trained or saved afterwards (its Linear layers no longer read the
+    /// `VarStore`'s variables), nor switched to another precision.
+    ///
+    /// # Errors
+    /// [`Error::Torch`] from libtorch.
+    pub fn freeze_for_inference(&mut self) -> Result<()> {
+        use precision::CastWeights;
+        let kind = self.precision.kind();
+        if kind == Kind::Float {
+            return Ok(());
+        }
+        self.encoder.cast_weights(kind)?;
+        match &mut self.decoder {
+            Decoder::AdaptiveGrid(d) => d.cast_weights(kind),
+            Decoder::Folding(d) => d.cast_weights(kind),
+        }
+    }
+
     /// The precision set by [`Gascn::set_precision`].
     #[must_use]
     pub fn precision(&self) -> Precision {

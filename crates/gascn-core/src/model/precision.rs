@@ -103,6 +103,28 @@ pub(crate) fn to_kind(x: &Tensor, kind: Kind) -> Result<Tensor> {
     }
 }
 
+/// Replaces a module's Linear weights (and biases) by copies of kind `kind`, for inference.
+///
+/// Inside a [`Precision::Bf16`] scope every Linear layer casts its fp32 weights to bf16 on
+/// every call; for the `paper` preset that is 9.6M values, ~6 ms of a ~36 ms completion on 2
+/// cores. A [`crate::complete::Completer`] never trains, so it casts once at load. The
+/// module's `VarStore` keeps the fp32 variables; the module no longer reads them, so a
+/// module cast this way must not be trained or saved.
+pub(crate) trait CastWeights {
+    /// Casts every Linear weight and bias of `self` to `kind`.
+    fn cast_weights(&mut self, kind: Kind) -> Result<()>;
+}
+
+impl CastWeights for tch::nn::Linear {
+    fn cast_weights(&mut self, kind: Kind) -> Result<()> {
+        self.ws = to_kind(&self.ws, kind)?;
+        if let Some(b) = &self.bs {
+            self.bs = Some(to_kind(b, kind)?);
+        }
+        Ok(())
+    }
+}
+
 /// `x · wsᵀ + bs` in the current precision; the result has the current precision's kind.
 pub(crate) fn linear(x: &Tensor, ws: &Tensor, bs: Option<&Tensor>) -> Result<Tensor> {
     let kind = Precision::current().kind();

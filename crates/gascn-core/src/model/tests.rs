@@ -472,5 +472,14 @@ fn bf16_forward_is_close_to_fp32_for_every_variant() {
                 "normals stay unit in fp32"
             );
         }
+        // Frozen for inference, the weights are cast once: the same outputs, bit for bit.
+        model.freeze_for_inference().unwrap();
+        let frozen = tch::no_grad(|| model.forward(&x, None)).unwrap();
+        assert_eq!(
+            max_abs_diff(&frozen.fine, &approx.fine),
+            0.0,
+            "{enc:?}/{dec:?}"
+        );
+        assert_eq!(max_abs_diff(&frozen.coarse, &approx.coarse), 0.0);
     }
 }

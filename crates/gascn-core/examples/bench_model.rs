@@ -111,6 +111,8 @@ fn main() -> gascn_core::Result<()> {
             train_ms.push(t.elapsed().as_secs_f64() * 1e3);
         }
     }
+    // Inference as a `Completer` runs it: in bf16 the Linear weights are cast once.
+    model.freeze_for_inference()?;
     let infer = |x: &Tensor| -> gascn_core::Result<(f64, f64, f64)> {
         let mut ms = Vec::new();
         for r in 0..infer_reps + 3 {

@@ -115,8 +115,8 @@ pub fn merge_observed(
     })
 }
 
-/// The length of `cloud`'s axis-aligned bounding-box diagonal (0 for an empty cloud).
-fn diagonal(cloud: &[Point3]) -> f64 {
+/// The axis-aligned bounds `(lo, hi)` of `cloud`, in f64 (`lo > hi` when it is empty).
+fn bounds(cloud: &[Point3]) -> ([f64; 3], [f64; 3]) {
     let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
     for p in cloud {
         for d in 0..3 {
@@ -124,9 +124,15 @@ fn diagonal(cloud: &[Point3]) -> f64 {
             hi[d] = hi[d].max(f64::from(p[d]));
         }
     }
+    (lo, hi)
+}
+
+/// The length of `cloud`'s axis-aligned bounding-box diagonal (0 for an empty cloud).
+fn diagonal(cloud: &[Point3]) -> f64 {
     if cloud.is_empty() {
         return 0.0;
     }
+    let (lo, hi) = bounds(cloud);
     (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum::<f64>().sqrt()
 }
 
@@ -138,13 +144,7 @@ fn diagonal(cloud: &[Point3]) -> f64 {
 /// around its own. Falls back to the exact nearest search when that grid would be too large.
 fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec<bool>> {
     crate::cloud::validate(target, "scan")?;
-    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
-    for p in target {
-        for d in 0..3 {
-            lo[d] = lo[d].min(f64::from(p[d]));
-            hi[d] = hi[d].max(f64::from(p[d]));
-        }
-    }
+    let (lo, hi) = bounds(target);
     let dims = [0, 1, 2].map(|d| ((hi[d] - lo[d]) / radius).floor() as usize + 1);
     let cells = dims.iter().try_fold(1usize, |a, &n| a.checked_mul(n));
     if cells.is_none_or(|c| c > 64 * target.len() + 4096) {

@@ -11,6 +11,7 @@ import pytest
 from numpy.typing import NDArray
 
 import gascn
+from clouds import assert_same_cloud
 
 
 @pytest.fixture(scope="module")
@@ -102,12 +103,11 @@ def test_output_is_in_the_input_units_and_frame(
     moved = (partial.astype(np.float64) * s + t).astype(np.float32)
     a, b = completer.complete(partial), completer.complete(moved)
     tol = 1e-4 * extent(moved)
-    assert np.abs(b.fine - (a.fine * s + t)).max() < tol
+    assert a.normals is not None and b.normals is not None
+    assert_same_cloud(b.fine, a.fine * s + t, tol, b.normals, a.normals)
     assert np.abs(b.coarse - (a.coarse * s + t)).max() < tol
     assert a.sigma is not None and b.sigma is not None
     np.testing.assert_allclose(b.sigma, a.sigma * s, rtol=1e-3)
-    assert a.normals is not None and b.normals is not None
-    assert np.abs(b.normals - a.normals).max() < 1e-3
     # The completion is where the scan is, not at the origin in normalised units.
     assert np.linalg.norm(b.fine.mean(axis=0) - moved.mean(axis=0)) < 0.5 * extent(moved)
 
@@ -134,7 +134,7 @@ def test_batch_equals_single(partial: NDArray[np.float32], input_points: int | N
     for cloud, got in zip(clouds, batch):
         want = c.complete(cloud)
         assert got.input_points == len(cloud)
-        assert np.abs(got.fine - want.fine).max() < 1e-4 * extent(cloud)
+        assert_same_cloud(got.fine, want.fine, 1e-4 * extent(cloud))
     assert c.complete_batch([]) == []
 
 

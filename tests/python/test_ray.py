@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 import gascn
+from clouds import assert_same_cloud
 
 ray = pytest.importorskip(
     "ray", reason="the gascn[ray] extra (ray[data]) is not installed: pip install 'gascn[ray]'"
@@ -107,10 +108,8 @@ def assert_same_clouds(a: Path, b: Path) -> None:
     assert outputs(a) == outputs(b)
     for rel in outputs(a):
         x, y = gascn.read_point_cloud(a / rel), gascn.read_point_cloud(b / rel)
-        assert x.points.shape == y.points.shape
-        np.testing.assert_allclose(x.points, y.points, atol=1e-4, err_msg=str(rel))
         assert x.normals is not None and y.normals is not None
-        np.testing.assert_allclose(x.normals, y.normals, atol=1e-4, err_msg=str(rel))
+        assert_same_cloud(x.points, y.points, 1e-4, x.normals, y.normals)
 
 
 # --- without a cluster ---------------------------------------------------------------------

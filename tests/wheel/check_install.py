@@ -206,7 +206,7 @@ def main() -> int:
             got["libtorch"] and all(Path(p).parent == want_torch for p in got["libtorch"])
         ):
             problems.append(f"libtorch not loaded from {want_torch} (the $ORIGIN rpath): {got['libtorch']}")
-        if got["fine"] != [4096, 3] or not got["normals"] or not got["finite"]:
+        if got["fine"] != [16384, 3] or not got["normals"] or not got["finite"]:
             problems.append(f"unexpected completion: {got}")
         if problems:
             for p in problems:

@@ -16,7 +16,7 @@ use std::collections::BTreeMap;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use gascn_core::complete::{Completer, CompleterOptions};
-use gascn_core::model::{save_checkpoint, Gascn, ModelConfig, Precision};
+use gascn_core::model::{save_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::Point3;
 use tch::{nn::VarStore, Device};
 
@@ -37,7 +37,7 @@ fn completer(dir: &std::path::Path, preset: &str, precision: Precision) -> Compl
     if !path.exists() {
         let cfg = ModelConfig::preset(preset).expect("preset");
         let vs = VarStore::new(Device::Cpu);
-        Gascn::new(&vs.root(), &cfg).expect("model");
+        Gascn::new(&vs.root(), &cfg, WeightInit::default()).expect("model");
         save_checkpoint(&path, &vs, &cfg, &BTreeMap::new()).expect("save");
     }
     Completer::from_checkpoint(

@@ -9,13 +9,13 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gascn_core::chamfer::tensor::completion_loss;
-use gascn_core::model::{Gascn, ModelConfig, Precision};
+use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
 use tch::{nn::VarStore, Device, Kind, Tensor};
 
 fn setup(cfg: &ModelConfig, b: i64, n: i64) -> (VarStore, Gascn, Tensor) {
     tch::manual_seed(0);
     let vs = VarStore::new(Device::Cpu);
-    let model = Gascn::new(&vs.root(), cfg).expect("valid preset");
+    let model = Gascn::new(&vs.root(), cfg, WeightInit::default()).expect("valid preset");
     let x = Tensor::rand([b, n, 3], (Kind::Float, Device::Cpu)) - 0.5;
     (vs, model, x)
 }

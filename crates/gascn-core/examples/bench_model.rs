@@ -15,7 +15,7 @@
 
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
 use gascn_core::data::{Augment, Dataset, Loader, Split};
-use gascn_core::model::{Gascn, ModelConfig, Precision};
+use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::train::{adam_step, zero_moments, AdamConfig};
 mod common;
 
@@ -76,7 +76,7 @@ fn main() -> gascn_core::Result<()> {
 
     let cfg = ModelConfig::preset(&preset)?;
     let mut vs = VarStore::new(Device::Cpu);
-    let mut model = Gascn::new(&vs.root(), &cfg)?;
+    let mut model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
     let weights: String = arg(&args, "--weights", String::new());
     if !weights.is_empty() {
         // Trained weights: the loss's neighbour search depends on how far the predictions

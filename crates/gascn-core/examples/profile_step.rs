@@ -10,7 +10,7 @@ use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
 use gascn_core::data::{Augment, Loader};
 use gascn_core::data::{Dataset, Split};
 use gascn_core::model::graph::knn_graph;
-use gascn_core::model::{Gascn, ModelConfig, Precision};
+use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::train::{completion_loss, LossConfig};
 mod common;
 
@@ -38,7 +38,7 @@ fn main() -> gascn_core::Result<()> {
     gascn_core::memory::reuse_freed_memory();
     let cfg = ModelConfig::preset(&preset)?;
     let vs = VarStore::new(Device::Cpu);
-    let mut model = Gascn::new(&vs.root(), &cfg)?;
+    let mut model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
     model.set_precision(precision);
     let weights: String = arg(&args, "--weights", String::new());
     let mut vs = vs;

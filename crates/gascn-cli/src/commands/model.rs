@@ -1,7 +1,7 @@
 //! `model-info`: a network's configuration and trainable parameter counts.
 
 use anyhow::{Context, Result};
-use gascn_core::model::{self, checkpoint, Gascn, ModelConfig};
+use gascn_core::model::{self, checkpoint, Gascn, ModelConfig, WeightInit};
 use tch::{nn::VarStore, Device};
 
 use super::ModelInfoArgs;
@@ -21,7 +21,7 @@ pub(super) fn model_info(a: &ModelInfoArgs) -> Result<()> {
                 cfg.decoder = d.parse()?;
             }
             let vs = VarStore::new(Device::Cpu);
-            Gascn::new(&vs.root(), &cfg).context("building the network")?;
+            Gascn::new(&vs.root(), &cfg, WeightInit::default()).context("building the network")?;
             (vs, cfg)
         }
     };

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use gascn_core::chamfer::{CD_L1_DISPLAY_SCALE, CD_L2_DISPLAY_SCALE};
-use gascn_core::model::{Gascn, ModelConfig};
+use gascn_core::model::{Gascn, ModelConfig, WeightInit};
 use gascn_core::train::{read_log, ModelSpec, Progress, Summary, TrainConfig, Trainer};
 use tch::{nn::VarStore, Device};
 
@@ -278,7 +278,11 @@ pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
         let mut trainer = open_variant(&dir, cfg, &a.data)?;
         let params = {
             let vs = VarStore::new(Device::Cpu);
-            Gascn::new(&vs.root(), &trainer.config().model.resolve()?)?;
+            Gascn::new(
+                &vs.root(),
+                &trainer.config().model.resolve()?,
+                WeightInit::default(),
+            )?;
             gascn_core::model::parameter_count(&vs)
         };
         let summary = run_with_progress(&mut trainer, a.json, Some(name))?;

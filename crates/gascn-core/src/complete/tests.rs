@@ -1,5 +1,5 @@
 use super::*;
-use crate::model::save_checkpoint;
+use crate::model::{save_checkpoint, WeightInit};
 use std::collections::BTreeMap;
 
 /// A tiny random network saved to a checkpoint, so tests do not depend on trained weights.
@@ -8,8 +8,7 @@ fn tiny_completer(options: CompleterOptions) -> (tempfile::TempDir, Completer) {
     let path = dir.path().join("tiny.safetensors");
     let cfg = ModelConfig::tiny();
     let vs = nn::VarStore::new(Device::Cpu);
-    tch::manual_seed(7);
-    Gascn::new(&vs.root(), &cfg).unwrap();
+    Gascn::new(&vs.root(), &cfg, WeightInit::new(7)).unwrap();
     save_checkpoint(&path, &vs, &cfg, &BTreeMap::new()).unwrap();
     let c = Completer::from_checkpoint(&path, options).unwrap();
     (dir, c)

@@ -9,7 +9,7 @@
 //! Python `safetensors` package (`safe_open(path, "pt").metadata()`). Variables are stored as
 //! F32 (the model's dtype).
 
-use super::{Gascn, ModelConfig};
+use super::{Gascn, ModelConfig, WeightInit};
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use serde_json::{json, Map, Value};
@@ -224,7 +224,9 @@ fn build(p: Parsed, path: &Path, device: Device) -> Result<(nn::VarStore, ModelC
     let cfg: ModelConfig =
         serde_json::from_str(cfg_json).map_err(|e| bad(format!("invalid {CONFIG_KEY}: {e}")))?;
     let vs = nn::VarStore::new(device);
-    let model = Gascn::new(&vs.root(), &cfg).map_err(|e| bad(format!("invalid config: {e}")))?;
+    // The initial values are overwritten by the file's.
+    let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())
+        .map_err(|e| bad(format!("invalid config: {e}")))?;
     let vars = vs.variables();
     if let Some(extra) = p.tensors.keys().find(|k| !vars.contains_key(*k)) {
         return Err(bad(format!(

@@ -3,6 +3,7 @@
 
 use super::config::ModelConfig;
 use super::graph::{knn_graph, Graph};
+use super::init::WeightInit;
 use super::mlp::{leaky_relu, Mlp, MlpConfig};
 use super::precision::{self, CastWeights};
 use crate::error::Result;
@@ -20,12 +21,13 @@ pub struct CoarseDecoder {
 impl CoarseDecoder {
     /// Creates the layers under `vs`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> CoarseDecoder {
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> CoarseDecoder {
         let mut widths = cfg.coarse_fc.clone();
         widths.push(3 * cfg.coarse);
         let fc = Mlp::new(
             vs,
             &MlpConfig::new(cfg.latent, &widths, false, cfg.negative_slope),
+            init,
         );
         CoarseDecoder { fc, m: cfg.coarse }
     }
@@ -54,9 +56,15 @@ pub struct Gcn {
 impl Gcn {
     /// Creates the layer under `vs`.
     #[must_use]
-    pub fn new(vs: nn::Path, in_dim: i64, out_dim: i64, negative_slope: f64) -> Gcn {
+    pub fn new(
+        vs: nn::Path,
+        in_dim: i64,
+        out_dim: i64,
+        negative_slope: f64,
+        init: WeightInit,
+    ) -> Gcn {
         Gcn {
-            lin: nn::linear(vs, in_dim, out_dim, Default::default()),
+            lin: init.linear(&vs, in_dim, out_dim),
             negative_slope,
         }
     }
@@ -113,14 +121,14 @@ pub struct AdaptiveGridDecoder {
 impl AdaptiveGridDecoder {
     /// Creates the layers under `vs`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> AdaptiveGridDecoder {
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> AdaptiveGridDecoder {
         let s = cfg.negative_slope;
         let mlp = |name: &str, in_dim: i64, widths: &[i64], act: bool| {
-            Mlp::new(&vs / name, &MlpConfig::new(in_dim, widths, act, s))
+            Mlp::new(&vs / name, &MlpConfig::new(in_dim, widths, act, s), init)
         };
         let with = |hidden: &[i64], out: i64| [hidden, &[out]].concat();
-        let coarse = CoarseDecoder::new(&vs / "coarse", cfg);
-        let gcn = Gcn::new(&vs / "gcn", 3, cfg.gcn_dim, s);
+        let coarse = CoarseDecoder::new(&vs / "coarse", cfg, init);
+        let gcn = Gcn::new(&vs / "gcn", 3, cfg.gcn_dim, s, init);
         let c_map = mlp("c_map", 3, &cfg.c_map, true);
         let g_map = mlp("g_map", cfg.latent, &cfg.g_map, true);
         let ctx = cfg.gcn_dim + c_map.out_dim() + g_map.out_dim(); // [C_local ‖ C_map ‖ G_map]

@@ -4,6 +4,7 @@
 use super::config::{EncoderKind, ModelConfig};
 use super::gat::{Gat, GatConfig};
 use super::graph::{knn_graph, masked_max, Graph};
+use super::init::WeightInit;
 use super::mlp::{Mlp, MlpConfig};
 use super::precision::CastWeights;
 use crate::error::Result;
@@ -21,7 +22,7 @@ pub struct GatEncoder {
 impl GatEncoder {
     /// Creates the layers under `vs` from `cfg`'s encoder fields.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> GatEncoder {
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> GatEncoder {
         let s = cfg.negative_slope;
         let gat = (0..cfg.gat_layers)
             .map(|i| {
@@ -31,16 +32,24 @@ impl GatEncoder {
                     out_dim: cfg.gat_dim,
                     negative_slope: s,
                 };
-                Gat::new(&vs / "gat" / i, &c)
+                Gat::new(&vs / "gat" / i, &c, init)
             })
             .collect();
-        let cart = Mlp::new(&vs / "cart", &MlpConfig::new(3, &cfg.cart_mlp, true, s));
+        let cart = Mlp::new(
+            &vs / "cart",
+            &MlpConfig::new(3, &cfg.cart_mlp, true, s),
+            init,
+        );
         let d_cart = cart.out_dim();
         let fuse_in = 2 * (cfg.gat_dim + d_cart);
         let mut widths = cfg.fuse_hidden.clone();
         widths.push(cfg.latent);
         // No activation on the last layer: its max-pool is the latent, as in PCN.
-        let fuse = Mlp::new(&vs / "fuse", &MlpConfig::new(fuse_in, &widths, false, s));
+        let fuse = Mlp::new(
+            &vs / "fuse",
+            &MlpConfig::new(fuse_in, &widths, false, s),
+            init,
+        );
         GatEncoder {
             gat,
             cart,
@@ -120,16 +129,21 @@ impl PointNetEncoder {
     /// Creates the layers under `vs`: `first` from `cfg.cart_mlp`, `second` from
     /// `cfg.fuse_hidden` then `cfg.latent`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> PointNetEncoder {
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> PointNetEncoder {
         let s = cfg.negative_slope;
         // PCN applies no activation to the last layer of either shared MLP.
-        let first = Mlp::new(&vs / "first", &MlpConfig::new(3, &cfg.cart_mlp, false, s));
+        let first = Mlp::new(
+            &vs / "first",
+            &MlpConfig::new(3, &cfg.cart_mlp, false, s),
+            init,
+        );
         let mut widths = cfg.fuse_hidden.clone();
         widths.push(cfg.latent);
         let second_in = 2 * first.out_dim();
         let second = Mlp::new(
             &vs / "second",
             &MlpConfig::new(second_in, &widths, false, s),
+            init,
         );
         PointNetEncoder { first, second }
     }
@@ -159,12 +173,12 @@ pub enum Encoder {
 }
 
 impl Encoder {
-    /// Creates the encoder `cfg.encoder` under `vs`.
+    /// Creates the encoder `cfg.encoder` under `vs`, drawn from `init`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> Encoder {
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> Encoder {
         match cfg.encoder {
-            EncoderKind::Gat => Encoder::Gat(GatEncoder::new(vs, cfg)),
-            EncoderKind::PointNet => Encoder::PointNet(PointNetEncoder::new(vs, cfg)),
+            EncoderKind::Gat => Encoder::Gat(GatEncoder::new(vs, cfg, init)),
+            EncoderKind::PointNet => Encoder::PointNet(PointNetEncoder::new(vs, cfg, init)),
         }
     }
 

@@ -4,6 +4,7 @@
 
 use super::config::ModelConfig;
 use super::decoder::CoarseDecoder;
+use super::init::WeightInit;
 use super::mlp::{Mlp, MlpConfig};
 use super::precision::CastWeights;
 use crate::error::Result;
@@ -21,12 +22,13 @@ pub struct FoldingDecoder {
 impl FoldingDecoder {
     /// Creates the layers under `vs`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &ModelConfig) -> FoldingDecoder {
-        let coarse = CoarseDecoder::new(&vs / "coarse", cfg);
+    pub fn new(vs: nn::Path, cfg: &ModelConfig, init: WeightInit) -> FoldingDecoder {
+        let coarse = CoarseDecoder::new(&vs / "coarse", cfg, init);
         let widths = [&cfg.folding_hidden[..], &[3]].concat();
         let folding = Mlp::new(
             &vs / "folding",
             &MlpConfig::new(2 + 3 + cfg.latent, &widths, false, cfg.negative_slope),
+            init,
         );
         FoldingDecoder {
             coarse,

@@ -1,6 +1,7 @@
 //! The graph attention layer of §3.1.2 (Veličković et al.), Eq. 1–4, on a kNN graph.
 
 use super::graph::Graph;
+use super::init::WeightInit;
 use super::mlp::leaky_relu;
 use super::precision;
 use crate::error::Result;
@@ -39,18 +40,15 @@ pub struct Gat {
 }
 
 impl Gat {
-    /// Creates the layer's variables under `vs` (Glorot-uniform, as the GAT paper).
+    /// Creates the layer's variables under `vs`, drawn from `init` (Glorot-uniform, as the GAT
+    /// paper).
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &GatConfig) -> Gat {
-        let glorot = |fan_in: i64, fan_out: i64| {
-            let b = (6.0 / (fan_in + fan_out) as f64).sqrt();
-            nn::Init::Uniform { lo: -b, up: b }
-        };
+    pub fn new(vs: nn::Path, cfg: &GatConfig, init: WeightInit) -> Gat {
         let d = cfg.out_dim;
         Gat {
-            w: vs.var("w", &[cfg.in_dim, d], glorot(cfg.in_dim, d)),
-            a_src: vs.var("a_src", &[d], glorot(2 * d, 1)),
-            a_dst: vs.var("a_dst", &[d], glorot(2 * d, 1)),
+            w: init.glorot(&vs, "w", &[cfg.in_dim, d], cfg.in_dim, d),
+            a_src: init.glorot(&vs, "a_src", &[d], 2 * d, 1),
+            a_dst: init.glorot(&vs, "a_dst", &[d], 2 * d, 1),
             negative_slope: cfg.negative_slope,
         }
     }

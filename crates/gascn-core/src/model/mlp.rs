@@ -1,6 +1,7 @@
 //! The point-wise shared MLP `M_θ` of PointNet (§3.1.3): Linear layers over the last
 //! dimension, the same weights for every point, LeakyReLU between layers.
 
+use super::init::WeightInit;
 use super::precision::{self, CastWeights};
 use crate::error::Result;
 use serde::{Deserialize, Serialize};
@@ -74,16 +75,16 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    /// Creates the layers under `vs`.
+    /// Creates the layers under `vs`, drawn from `init`.
     #[must_use]
-    pub fn new(vs: nn::Path, cfg: &MlpConfig) -> Mlp {
+    pub fn new(vs: nn::Path, cfg: &MlpConfig, init: WeightInit) -> Mlp {
         let mut d = cfg.in_dim;
         let layers = cfg
             .widths
             .iter()
             .enumerate()
             .map(|(i, &w)| {
-                let l = nn::linear(&vs / i, d, w, Default::default());
+                let l = init.linear(&(&vs / i), d, w);
                 d = w;
                 l
             })
@@ -220,7 +221,11 @@ mod tests {
     fn globals_split_matches_concatenation() {
         tch::manual_seed(5);
         let vs = nn::VarStore::new(Device::Cpu);
-        let mlp = Mlp::new(vs.root(), &MlpConfig::new(7 + 4 + 2, &[16, 5], false, 0.2));
+        let mlp = Mlp::new(
+            vs.root(),
+            &MlpConfig::new(7 + 4 + 2, &[16, 5], false, 0.2),
+            WeightInit::new(5),
+        );
         let x = Tensor::randn([3, 11, 7], (Kind::Float, Device::Cpu));
         let g1 = Tensor::randn([3, 4], (Kind::Float, Device::Cpu));
         let g2 = Tensor::randn([3, 2], (Kind::Float, Device::Cpu));

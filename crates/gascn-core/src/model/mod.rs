@@ -21,11 +21,13 @@ pub mod encoder;
 pub mod folding;
 pub mod gat;
 pub mod graph;
+pub mod init;
 pub mod mlp;
 pub mod precision;
 
 pub use checkpoint::{load_checkpoint, save_checkpoint};
 pub use config::{DecoderKind, EncoderKind, ModelConfig};
+pub use init::WeightInit;
 pub use precision::Precision;
 
 use crate::error::{Error, Result};
@@ -71,19 +73,24 @@ pub struct Gascn {
 }
 
 impl Gascn {
-    /// Creates the network's variables under `vs` (`vs / "encoder"`, `vs / "decoder"`).
+    /// Creates the network's variables under `vs` (`vs / "encoder"`, `vs / "decoder"`), their
+    /// initial values drawn from `init` (the same seed gives the same weights, whatever else
+    /// the process does; see [`init`]).
     ///
     /// # Errors
     /// [`Error::InvalidArgument`] when `cfg` fails [`ModelConfig::validate`].
-    pub fn new(vs: &nn::Path, cfg: &ModelConfig) -> Result<Gascn> {
+    pub fn new(vs: &nn::Path, cfg: &ModelConfig, init: WeightInit) -> Result<Gascn> {
         cfg.validate()?;
-        let encoder = Encoder::new(vs / "encoder", cfg);
-        let decoder = match cfg.decoder {
-            DecoderKind::AdaptiveGrid => {
-                Decoder::AdaptiveGrid(Box::new(AdaptiveGridDecoder::new(vs / "decoder", cfg)))
-            }
-            DecoderKind::Folding => Decoder::Folding(FoldingDecoder::new(vs / "decoder", cfg)),
-        };
+        let encoder = Encoder::new(vs / "encoder", cfg, init);
+        let decoder =
+            match cfg.decoder {
+                DecoderKind::AdaptiveGrid => Decoder::AdaptiveGrid(Box::new(
+                    AdaptiveGridDecoder::new(vs / "decoder", cfg, init),
+                )),
+                DecoderKind::Folding => {
+                    Decoder::Folding(FoldingDecoder::new(vs / "decoder", cfg, init))
+                }
+            };
         Ok(Gascn {
             encoder,
             decoder,

@@ -19,13 +19,9 @@ fn seeded<T>(seed: i64, f: impl FnOnce() -> T) -> T {
     f()
 }
 
-fn build(cfg: &ModelConfig, seed: i64) -> (VarStore, Gascn) {
-    let _guard = RNG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    tch::manual_seed(seed);
+fn build(cfg: &ModelConfig, seed: u64) -> (VarStore, Gascn) {
     let vs = VarStore::new(Device::Cpu);
-    let model = Gascn::new(&vs.root(), cfg).unwrap();
+    let model = Gascn::new(&vs.root(), cfg, WeightInit::new(seed)).unwrap();
     (vs, model)
 }
 
@@ -109,7 +105,7 @@ fn presets_and_serde() {
             "{cfg:?}"
         );
         let vs = VarStore::new(Device::Cpu);
-        assert!(Gascn::new(&vs.root(), &cfg).is_err());
+        assert!(Gascn::new(&vs.root(), &cfg, WeightInit::default()).is_err());
     }
 }
 
@@ -117,7 +113,11 @@ fn presets_and_serde() {
 fn layer_shapes() {
     let vs = VarStore::new(Device::Cpu);
     let x = cloud(2, 30, 1);
-    let mlp = Mlp::new(vs.root() / "m", &MlpConfig::new(3, &[8, 5], true, 0.2));
+    let mlp = Mlp::new(
+        vs.root() / "m",
+        &MlpConfig::new(3, &[8, 5], true, 0.2),
+        WeightInit::default(),
+    );
     assert_eq!(mlp.forward(&x).unwrap().size(), [2, 30, 5]);
     assert_eq!(mlp.out_dim(), 5);
     let graph = knn_graph(&x, &[30, 30], 6).unwrap();
@@ -140,6 +140,7 @@ fn layer_shapes() {
             out_dim: 12,
             negative_slope: 0.2,
         },
+        WeightInit::default(),
     );
     let (h, alpha) = gat.forward_with_attention(&x, &graph).unwrap();
     assert_eq!(h.size(), [2, 30, 12]);

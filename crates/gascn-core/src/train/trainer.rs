@@ -41,7 +41,7 @@ use crate::data::{Augment, Batch, Dataset, FrameMode, Loader, LoaderConfig, Spli
 use crate::error::{Error, Result};
 use crate::io::{remove_stale_temps, write_atomic};
 use crate::model::checkpoint::{read_metadata, write_tensors};
-use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig};
+use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig, WeightInit};
 
 use super::adam::{adam_step, zero_moments, AdamConfig};
 use super::config::TrainConfig;
@@ -249,11 +249,11 @@ impl Trainer {
         let (train, val) = open_splits(&data)?;
         setup_threads(&config);
         fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
-        tch::manual_seed(config.seed as i64);
         let (vs, mut model) = match &config.init {
             None => {
                 let vs = nn::VarStore::new(device);
-                let model = Gascn::new(&vs.root(), &model_cfg)?;
+                // Not from libtorch's generator: it is one per process (see model::init).
+                let model = Gascn::new(&vs.root(), &model_cfg, WeightInit::new(config.seed))?;
                 (vs, model)
             }
             Some(init) => {

@@ -46,6 +46,25 @@ fn weights(t: &Trainer) -> BTreeMap<String, Vec<f32>> {
         .collect()
 }
 
+/// Bit-identical weights; on failure names the first variable that differs, not all of them.
+fn assert_same_weights(a: &Trainer, b: &Trainer, what: &str) {
+    let (a, b) = (weights(a), weights(b));
+    assert_eq!(a.len(), b.len(), "{what}: variable count");
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        let diff = x
+            .iter()
+            .zip(y)
+            .filter(|(p, q)| p.to_bits() != q.to_bits())
+            .count();
+        assert_eq!(
+            diff,
+            0,
+            "{what}: {diff} of {} values of {name} differ",
+            x.len()
+        );
+    }
+}
+
 fn no_temp_files(dir: &Path) {
     for e in fs::read_dir(dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
@@ -109,8 +128,45 @@ fn short_run_lowers_val_cd_and_writes_the_run_folder() {
     assert!(err.to_string().contains("not empty"), "{err}");
 }
 
+/// Draws from libtorch's process-wide generator on another thread until dropped, as parallel
+/// tests (or a user's other code) do: a run's numbers must not depend on it.
+struct GeneratorNoise {
+    stop: std::sync::Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl GeneratorNoise {
+    fn start() -> GeneratorNoise {
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            while !flag.load(Ordering::SeqCst) {
+                tch::manual_seed(12345);
+                let _ = tch::Tensor::rand([64], (tch::Kind::Float, tch::Device::Cpu));
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+        });
+        GeneratorNoise {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for GeneratorNoise {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 #[test]
 fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
+    // It failed once in CI: the initial weights came from libtorch's generator, which the
+    // tests running beside it drew from too.
+    let _noise = GeneratorNoise::start();
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     tiny_dataset(&data);
@@ -129,7 +185,7 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     assert_eq!(resumed.state().epoch, 2);
     resumed.set_epochs(3).unwrap();
     resumed.run(&mut |_| {}, &never).unwrap();
-    assert_eq!(weights(&full), weights(&resumed));
+    assert_same_weights(&full, &resumed, "resumed after 2 epochs");
 
     // Stopped mid-epoch (after step 4 of 9), then resumed.
     let stopped = tmp.path().join("stopped");
@@ -152,7 +208,7 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     let mut again = Trainer::resume(&stopped).unwrap();
     assert_eq!((again.state().epoch, again.state().batch), (1, 1));
     again.run(&mut |_| {}, &never).unwrap();
-    assert_eq!(weights(&full), weights(&again));
+    assert_same_weights(&full, &again, "stopped after step 4");
     no_temp_files(&stopped);
 
     // Stopped by the last step of epoch 1 (step 3): its validation is abandoned, not
@@ -177,7 +233,7 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     let mut again = Trainer::resume(&late).unwrap();
     assert_eq!((again.state().epoch, again.state().batch), (0, 3));
     again.run(&mut |_| {}, &never).unwrap();
-    assert_eq!(weights(&full), weights(&again));
+    assert_same_weights(&full, &again, "stopped after step 3");
     no_temp_files(&late);
 
     // The logs agree line for line except for timings.

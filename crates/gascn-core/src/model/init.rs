@@ -81,6 +81,26 @@ impl Default for WeightInit {
     }
 }
 
+/// Random test inputs of shape `dims` (f64: uniform in `[0, 1)`, or standard normal), from
+/// `seed` alone: tests run on parallel threads, and libtorch's generator is shared by all of
+/// them.
+#[cfg(test)]
+pub(crate) fn test_tensor(dims: &[i64], seed: u64, normal: bool) -> Tensor {
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n: i64 = dims.iter().product();
+    let values: Vec<f64> = (0..n)
+        .map(|_| {
+            if normal {
+                StandardNormal.sample(&mut rng)
+            } else {
+                rng.random::<f64>()
+            }
+        })
+        .collect();
+    Tensor::from_slice(&values).reshape(dims)
+}
+
 fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)

@@ -194,14 +194,14 @@ impl CastWeights for Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::init::test_tensor;
     use tch::Device;
 
     /// The fused kernel against its definition, `max(x, slope·x)`: value for value in fp32,
     /// within the bf16-rounded slope in bf16; and its gradient: 1 above zero, the slope below.
     #[test]
     fn leaky_relu_matches_max_definition() {
-        tch::manual_seed(3);
-        let x = Tensor::randn([4, 33, 17], (Kind::Float, Device::Cpu));
+        let x = test_tensor(&[4, 33, 17], 3, true).to_kind(Kind::Float);
         let got = leaky_relu(&x, 0.2).unwrap();
         assert!(got.equal(&x.maximum(&(&x * 0.2))));
         let xb = x.to_kind(Kind::BFloat16);
@@ -219,16 +219,15 @@ mod tests {
     /// gradients, in fp32 and bf16.
     #[test]
     fn globals_split_matches_concatenation() {
-        tch::manual_seed(5);
         let vs = nn::VarStore::new(Device::Cpu);
         let mlp = Mlp::new(
             vs.root(),
             &MlpConfig::new(7 + 4 + 2, &[16, 5], false, 0.2),
             WeightInit::new(5),
         );
-        let x = Tensor::randn([3, 11, 7], (Kind::Float, Device::Cpu));
-        let g1 = Tensor::randn([3, 4], (Kind::Float, Device::Cpu));
-        let g2 = Tensor::randn([3, 2], (Kind::Float, Device::Cpu));
+        let x = test_tensor(&[3, 11, 7], 51, true).to_kind(Kind::Float);
+        let g1 = test_tensor(&[3, 4], 52, true).to_kind(Kind::Float);
+        let g2 = test_tensor(&[3, 2], 53, true).to_kind(Kind::Float);
         let repeated = Tensor::cat(
             &[
                 x.shallow_clone(),

@@ -144,6 +144,7 @@ pub(crate) fn matmul_f32(x: &Tensor, w: &Tensor) -> Result<Tensor> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::init::test_tensor;
 
     #[test]
     fn scope_sets_and_restores() {
@@ -165,8 +166,10 @@ mod tests {
 
     #[test]
     fn bf16_linear_is_close_and_differentiable() {
-        let x = Tensor::randn([64, 32], (Kind::Float, tch::Device::Cpu));
-        let w = Tensor::randn([16, 32], (Kind::Float, tch::Device::Cpu)).set_requires_grad(true);
+        let x = test_tensor(&[64, 32], 1, true).to_kind(Kind::Float);
+        let w = test_tensor(&[16, 32], 2, true)
+            .to_kind(Kind::Float)
+            .set_requires_grad(true);
         let exact = linear(&x, &w, None).unwrap();
         let approx = Precision::Bf16.scope(|| linear(&x, &w, None).unwrap());
         assert_eq!(approx.kind(), Kind::BFloat16);

@@ -7,18 +7,6 @@ use crate::chamfer::tensor::completion_loss;
 use std::collections::BTreeMap;
 use tch::{nn::OptimizerConfig, nn::VarStore, Device, Kind, Tensor};
 
-/// libtorch's generator is global and tests run on parallel threads: every seeded draw holds
-/// this lock so that a seed gives the same numbers.
-static RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn seeded<T>(seed: i64, f: impl FnOnce() -> T) -> T {
-    let _guard = RNG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    tch::manual_seed(seed);
-    f()
-}
-
 fn build(cfg: &ModelConfig, seed: u64) -> (VarStore, Gascn) {
     let vs = VarStore::new(Device::Cpu);
     let model = Gascn::new(&vs.root(), cfg, WeightInit::new(seed)).unwrap();
@@ -30,7 +18,7 @@ fn count(cfg: &ModelConfig) -> i64 {
 }
 
 fn cloud(b: i64, n: i64, seed: i64) -> Tensor {
-    seeded(seed, || Tensor::rand([b, n, 3], (Kind::Float, Device::Cpu))) - 0.5
+    init::test_tensor(&[b, n, 3], seed as u64, false).to_kind(Kind::Float) - 0.5
 }
 
 fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
@@ -351,9 +339,7 @@ fn init_is_deterministic_and_gradients_reach_every_module() {
 
 /// A partial view (one half) of a sphere and the full sphere.
 fn sphere_batch() -> (Tensor, Tensor) {
-    let g = seeded(21, || {
-        Tensor::randn([2, 256, 3], (Kind::Float, Device::Cpu))
-    });
+    let g = init::test_tensor(&[2, 256, 3], 21, true).to_kind(Kind::Float);
     let gt = &g / g.norm_scalaropt_dim(2.0, [-1i64].as_slice(), true) * 0.4;
     let radius = Tensor::from_slice(&[1.0f32, 0.6]).view([2, 1, 1]);
     let gt = gt * radius;

@@ -1,10 +1,8 @@
 use super::*;
 use crate::chamfer::tensor as ct;
-use tch::Device;
 
 fn cloud(b: i64, n: i64, seed: i64, kind: Kind) -> Tensor {
-    tch::manual_seed(seed);
-    (Tensor::rand([b, n, 3], (Kind::Double, Device::Cpu)) - 0.5).to_kind(kind)
+    (crate::model::init::test_tensor(&[b, n, 3], seed as u64, false) - 0.5).to_kind(kind)
 }
 
 #[test]

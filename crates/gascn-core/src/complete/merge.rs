@@ -45,6 +45,24 @@ pub const COVERED_SPACINGS: f64 = 6.0;
 /// / 0.517); on the other 124 views it changed neither by more than 0.1 / 0.003.
 pub const COVERED_DIAGONAL: f64 = 0.02;
 
+/// A scan is sparse when its median point spacing exceeds this fraction of the prediction's
+/// bounding-box diagonal; see [`SPARSE_REFILL`].
+pub const SPARSE_SPACING_DIAGONAL: f64 = 0.008;
+
+/// With the default radius and a sparse scan, at most this many predicted points per scan
+/// point are handed to the scan (those nearest to it first).
+///
+/// A scan of a few hundred points sees the surface only at its points: the default radius would
+/// drop some 9,000 of 16,384 predicted points around them and refill their slots with each scan
+/// point repeated ~20 times, so the output loses the prediction's coverage between the scan's
+/// points (the F-score of the cross-protocol set's 200–600-point views was below the raw
+/// output's: 0.449 vs 0.480). Chosen on the training data's validation split (606 views,
+/// `gascn-cpu-default` after session 3; the test set played no part): F@1 % diag 0.578 → 0.584
+/// overall, 0.516 → 0.532 on the 210 views sparser than 0.8 % of the diagonal, CD-L1/diag
+/// 12.99 → 12.97 ×1e-3 (a cap of 4 gave the same; capping every scan, not only sparse ones, cost
+/// thin tools 0.012 F); denser scans are not changed.
+pub const SPARSE_REFILL: usize = 8;
+
 /// Replaces the predicted points that lie on or near the observed surface by observed points.
 ///
 /// A predicted point is dropped when a scan point lies within `radius` of it (the scan covers
@@ -52,7 +70,9 @@ pub const COVERED_DIAGONAL: f64 = 0.02;
 /// by a seeded shuffle (with repetition only when the scan has fewer points than are needed).
 /// `radius = None` uses [`COVERED_SPACINGS`] × the median spacing of the prediction (its
 /// distance to its nearest predicted neighbour), or [`COVERED_DIAGONAL`] × the prediction's
-/// bounding-box diagonal when that is larger. Deterministic for a seed.
+/// bounding-box diagonal when that is larger; and when the scan is sparse
+/// ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most [`SPARSE_REFILL`] predicted points per
+/// scan point, the ones nearest to it. Deterministic for a seed.
 ///
 /// # Shapes
 /// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]` → `[N, 3]` (same N).
@@ -79,6 +99,7 @@ pub fn merge_observed(
     }
     // The grid searches (knn::knn, knn::nearest; exact, same ties as the kd-tree): a
     // per-query kd-tree here cost 20 ms of a 35 ms completion at 16,384 points.
+    let radius_default = radius.is_none();
     let radius = match radius {
         Some(r) if r.is_finite() && r > 0.0 => f64::from(r),
         Some(r) => {
@@ -89,7 +110,14 @@ pub fn merge_observed(
         }
         None => (COVERED_SPACINGS * median_spacing(fine)?).max(COVERED_DIAGONAL * diagonal(fine)),
     };
-    let seen = within_radius(fine, scan, radius)?;
+    let mut seen = within_radius(fine, scan, radius)?;
+    let limit = SPARSE_REFILL.saturating_mul(scan.len());
+    if radius_default && seen.iter().filter(|&&s| s).count() > limit {
+        let sparse = median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * diagonal(fine);
+        if sparse {
+            keep_nearest_seen(&mut seen, fine, scan, limit)?;
+        }
+    }
     let kept: Vec<usize> = (0..fine.len()).filter(|&i| !seen[i]).collect();
     let needed = fine.len() - kept.len();
     let fill = spread(scan.len(), needed, seed);
@@ -113,6 +141,25 @@ pub fn merge_observed(
         predicted: kept.len(),
         source: fill,
     })
+}
+
+/// Leaves `limit` of the `seen` flags set: those of the predicted points nearest to the scan
+/// (ties to the lower index).
+fn keep_nearest_seen(
+    seen: &mut [bool],
+    fine: &[Point3],
+    scan: &[Point3],
+    limit: usize,
+) -> Result<()> {
+    let idx: Vec<usize> = (0..fine.len()).filter(|&i| seen[i]).collect();
+    let pts: Vec<Point3> = idx.iter().map(|&i| fine[i]).collect();
+    let nn = knn::nearest(&pts, scan)?;
+    let mut order: Vec<usize> = (0..idx.len()).collect();
+    order.sort_by(|&a, &b| nn.distances[a].total_cmp(&nn.distances[b]).then(a.cmp(&b)));
+    for &o in &order[limit..] {
+        seen[idx[o]] = false;
+    }
+    Ok(())
 }
 
 /// The axis-aligned bounds `(lo, hi)` of `cloud`, in f64 (`lo > hi` when it is empty).
@@ -331,6 +378,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A sparse scan (spacing 0.1 on the unit square, 7 % of its diagonal √2: above 0.8 %)
+    /// takes over at most SPARSE_REFILL predicted points per scan point, the nearest; an
+    /// explicit radius is applied as given.
+    #[test]
+    fn a_sparse_scan_takes_over_only_the_points_nearest_to_it() {
+        let fine = grid(0.0);
+        let scan: Vec<Point3> = (0..25)
+            .map(|i| [0.1 * (i % 5) as f32, 0.1 * (i / 5) as f32, 0.002])
+            .collect();
+        let m = merge_observed(&fine, None, &scan, None, 2).unwrap();
+        assert_eq!(m.points.len(), fine.len());
+        assert_eq!(fine.len() - m.predicted, SPARSE_REFILL * scan.len());
+        // The replaced points are the nearest: every kept predicted point near the scanned
+        // patch is at least as far from the scan as any replaced one.
+        let dist = |p: &Point3| {
+            scan.iter()
+                .map(|s| knn::dist_f64(p, s))
+                .fold(f64::MAX, f64::min)
+        };
+        let kept: Vec<Point3> = m.points[..m.predicted].to_vec();
+        let replaced: Vec<&Point3> = fine
+            .iter()
+            .filter(|p| {
+                !kept
+                    .iter()
+                    .any(|k| k.map(f32::to_bits) == p.map(f32::to_bits))
+            })
+            .collect();
+        assert_eq!(replaced.len(), SPARSE_REFILL * scan.len());
+        let far_replaced = replaced.iter().map(|p| dist(p)).fold(0.0, f64::max);
+        let near_kept = kept.iter().map(dist).fold(f64::MAX, f64::min);
+        assert!(near_kept >= far_replaced, "{near_kept} < {far_replaced}");
+        // An explicit radius takes everything within it, sparse or not.
+        let r = merge_observed(&fine, None, &scan, Some(0.07), 2).unwrap();
+        let within = fine.iter().filter(|p| dist(p) <= 0.07).count();
+        assert_eq!(fine.len() - r.predicted, within);
+        assert!(within > SPARSE_REFILL * scan.len());
+        // A dense scan is never capped, even where it hands over more than SPARSE_REFILL
+        // predicted points per scan point: 10 points 0.001 apart (0.07 % of the diagonal).
+        let dense: Vec<Point3> = (0..10)
+            .map(|i| [0.5 + 0.001 * i as f32, 0.5, 0.0])
+            .collect();
+        let d = merge_observed(&fine, None, &dense, None, 2).unwrap();
+        let radius = (6.0f64 / 39.0).max(0.02 * 2f64.sqrt());
+        let covered = fine
+            .iter()
+            .filter(|p| dense.iter().any(|s| knn::dist_f64(p, s) <= radius))
+            .count();
+        assert!(covered > SPARSE_REFILL * dense.len());
+        assert_eq!(fine.len() - d.predicted, covered);
     }
 
     #[test]

@@ -341,15 +341,24 @@ fn a_killed_batch_job_resumes_without_losing_or_corrupting_outputs() {
     );
 }
 
-/// Largest coordinate difference between `got − offset` and `want`, in float64.
-fn worst_offset_error(got: &PointCloud, want: &PointCloud, offset: [f64; 3]) -> f64 {
+/// The smaller of the two shares of points of `got − offset` (in float64) and `want` that have
+/// a point of the other cloud within 1e-5. Compared as clouds, not row for row: the frames'
+/// last-bit differences move the network's output by ~1e-6, enough to flip a predicted point
+/// lying at the merge radius (or at the sparse-scan cap's cut), which shifts every later row.
+/// A float32 path would put nearly every point off by up to half its 0.06 (1e6) or 1.0 (1e7)
+/// grid step.
+fn share_within_1e5(got: &PointCloud, want: &PointCloud, offset: [f64; 3]) -> f64 {
     let exact = got.points_f64.as_ref().expect("a float64 output");
     assert_eq!(exact.len(), want.len());
-    exact
+    let local: Vec<Point3> = exact
         .iter()
-        .zip(&want.points)
-        .flat_map(|(g, w)| (0..3).map(move |d| (g[d] - offset[d] - f64::from(w[d])).abs()))
-        .fold(0.0, f64::max)
+        .map(|g| [0, 1, 2].map(|d| (g[d] - offset[d]) as f32))
+        .collect();
+    let share = |a: &[Point3], b: &[Point3]| {
+        let nn = gascn_core::knn::nearest(a, b).unwrap();
+        nn.distances.iter().filter(|&&d| d <= 1e-5).count() as f64 / a.len() as f64
+    };
+    share(&local, &want.points).min(share(&want.points, &local))
 }
 
 #[test]
@@ -391,8 +400,8 @@ fn float64_scans_far_from_the_origin_complete_at_full_precision() {
             assert_eq!(v["float64"], true, "{v}");
             let out = read_point_cloud(&output).unwrap();
             // float32 would put the points on a 0.06 (1e6) or 1.0 (1e7) grid.
-            let worst = worst_offset_error(&out, &at_origin, offset);
-            assert!(worst < 1e-5, "{ext} at {offset:?}: {worst}");
+            let share = share_within_1e5(&out, &at_origin, offset);
+            assert!(share >= 0.99, "{ext} at {offset:?}: {share}");
             assert!(read_point_cloud(&coarse).unwrap().is_f64());
         }
         std::fs::copy(
@@ -426,7 +435,7 @@ fn float64_scans_far_from_the_origin_complete_at_full_precision() {
     let header = std::fs::read(out_dir.join("far1.pcd")).unwrap();
     assert!(String::from_utf8_lossy(&header[..200]).contains("SIZE 8 8 8 4 4 4"));
     let out = read_point_cloud(out_dir.join("far1.pcd")).unwrap();
-    assert!(worst_offset_error(&out, &at_origin, [1e7, -1e7, 1e7]) < 1e-5);
+    assert!(share_within_1e5(&out, &at_origin, [1e7, -1e7, 1e7]) >= 0.99);
 }
 
 #[test]

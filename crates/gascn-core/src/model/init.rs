@@ -31,12 +31,6 @@ impl WeightInit {
         WeightInit { seed }
     }
 
-    /// The seed.
-    #[must_use]
-    pub fn seed(self) -> u64 {
-        self.seed
-    }
-
     /// A trainable f32 variable `name` of shape `dims` under `vs`, uniform in `[−bound, bound)`.
     pub fn uniform(self, vs: &nn::Path, name: &str, dims: &[i64], bound: f64) -> Tensor {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);

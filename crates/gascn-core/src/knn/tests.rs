@@ -303,6 +303,36 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
 }
 
 #[test]
+fn bounded_fallback_keeps_the_smallest_index_among_exact_ties() {
+    // A shuffled integer lattice (with duplicates) and queries far above it on half-integer
+    // columns: their nearest points tie exactly, and each query's search is bounded by the
+    // previous query's answer, which ties with the nearest when a query repeats. Both the
+    // cell path and the kd-tree path must still answer the smallest index, as brute force.
+    let mut lattice: Vec<Point3> = (0..64)
+        .map(|i| [(i % 4) as f32, ((i / 4) % 4) as f32, (i / 16) as f32])
+        .collect();
+    lattice.extend_from_within(..20);
+    let mut r = rand::rngs::StdRng::seed_from_u64(11);
+    for i in (1..lattice.len()).rev() {
+        lattice.swap(i, r.random_range(0..=i));
+    }
+    let mut query = Vec::new();
+    for x in 0..7 {
+        for y in 0..7 {
+            let q = [x as f32 * 0.5, y as f32 * 0.5, 20.0 + (x % 3) as f32];
+            query.push(q);
+            query.push(q);
+        }
+    }
+    let want = brute::nearest(&query, &lattice);
+    assert_eq!(nearest(&query, &lattice).unwrap(), want);
+    assert_eq!(
+        KdIndex::build(&lattice).unwrap().nearest(&query).unwrap(),
+        want
+    );
+}
+
+#[test]
 fn clustered_clouds_exercise_the_wider_blocks_and_the_tree() {
     // Tight clusters far apart: most queries need neighbours from other clusters, beyond the
     // 3×3×3 block (wider rings, then the kd-tree answer). Must still equal brute force.

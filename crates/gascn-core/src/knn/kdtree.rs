@@ -169,22 +169,41 @@ impl KdIndex {
             out.sort_unstable_by(by_dist_then_index);
             return;
         }
+        // Candidates are re-scored with sq_dist, the formula of every other path and of the
+        // brute-force reference, so ties and order never depend on kiddo's rounding.
+        let scored = |item: u32| (sq_dist(q, &self.points[item as usize]), item);
         // m + 1 candidates tell whether the m-th distance is tied with an excluded point.
         let take = NonZeroUsize::new(m + 1).expect("m + 1 > 0");
         let res = self.tree.query(q).nearest_n::<Metric>(take).execute();
-        out.extend(res.iter().map(|r| (r.distance, r.item)));
+        out.extend(res.iter().map(|r| scored(r.item)));
         out.sort_unstable_by(by_dist_then_index);
-        if out.len() > m && out[m].0 == out[m - 1].0 {
-            // A tie straddles the cut: gather every point at or inside the m-th distance and
-            // keep the smallest indices among the tied ones.
-            let radius = out[m - 1].0;
+        if out.len() > m && out[m].0 <= widened(out[m - 1].0) {
+            // A tie (or a near tie, within rounding) straddles the cut: gather every point a
+            // little beyond the m-th distance and keep the m smallest by (distance, index).
+            // The radius is widened because kiddo's pruning can round points lying exactly at
+            // it out of the result (seen on a real completion: 8 tied copies of a scan point,
+            // `within(d)` found none of them).
+            let radius = widened(out[m - 1].0);
             out.clear();
             let all = self.tree.query(q).within::<Metric>(radius).execute();
-            out.extend(all.iter().map(|r| (r.distance, r.item)));
+            out.extend(all.iter().map(|r| scored(r.item)));
+            out.sort_unstable_by(by_dist_then_index);
+        }
+        if out.len() < m {
+            // Never observed after the widening; an exhaustive answer beats a wrong or missing
+            // one.
+            out.clear();
+            out.extend((0..n as u32).map(scored));
             out.sort_unstable_by(by_dist_then_index);
         }
         out.truncate(m);
     }
+}
+
+/// A squared distance widened by 16 ulps (and off zero): the radius within which a search
+/// must look to find every point whose distance rounds to `d2` in some evaluation order.
+fn widened(d2: f32) -> f32 {
+    d2 * (1.0 + 16.0 * f32::EPSILON) + f32::MIN_POSITIVE
 }
 
 /// Writes one row of a self-kNN graph from the canonical candidate list of point `me` (its

@@ -303,11 +303,11 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
 }
 
 #[test]
-fn bounded_fallback_keeps_the_smallest_index_among_exact_ties() {
+fn kd_tree_fallback_keeps_the_smallest_index_among_exact_ties() {
     // A shuffled integer lattice (with duplicates) and queries far above it on half-integer
-    // columns: their nearest points tie exactly, and each query's search is bounded by the
-    // previous query's answer, which ties with the nearest when a query repeats. Both the
-    // cell path and the kd-tree path must still answer the smallest index, as brute force.
+    // columns, each twice: their nearest points tie exactly, and far from the grid the kd-tree
+    // answers. Both the cell path and the kd-tree path must answer the smallest index, as brute
+    // force does.
     let mut lattice: Vec<Point3> = (0..64)
         .map(|i| [(i % 4) as f32, ((i / 4) % 4) as f32, (i / 16) as f32])
         .collect();
@@ -351,5 +351,69 @@ fn clustered_clouds_exercise_the_wider_blocks_and_the_tree() {
     for (k, include_self) in [(20, true), (25, false), (45, true)] {
         let opts = KnnOptions { include_self };
         assert_same(&knn(&pts, k, &opts).unwrap(), &brute::knn(&pts, k, &opts));
+    }
+}
+
+#[test]
+fn queries_whose_squared_distance_overflows_still_get_an_answer() {
+    // Finite coordinates can still overflow f32 when squared (a diverging ICP iterate, a
+    // stray prediction): kiddo then finds no candidate, and every path must still answer
+    // (the smallest index among the equally infinite distances, as brute force does).
+    let target = random_cloud(500, 40, 1.0);
+    let query = vec![
+        [3.0e38, -3.0e38, 1.0],
+        [2.0e19, 2.0e19, 2.0e19],
+        [0.5, 0.5, 0.5],
+    ];
+    let want = brute::nearest(&query, &target);
+    assert_eq!(nearest(&query, &target).unwrap(), want);
+    assert_eq!(
+        KdIndex::build(&target).unwrap().nearest(&query).unwrap(),
+        want
+    );
+    let k3 = KdIndex::build(&target).unwrap().knn(&query, 3).unwrap();
+    assert_eq!(k3, brute::knn_cross(&query, &target, 3));
+}
+
+#[test]
+fn ties_that_kiddos_radius_query_misses_are_still_resolved() {
+    // A real case (a completion with repeated scan points, queried by ICP in `study
+    // registration`; reduced to 4,097 points): 8 copies of one point tie as the query's nearest,
+    // yet kiddo's `within(d)` at exactly their distance returns nothing — its pruning rounds
+    // them out — and the tie-breaking once indexed the empty list and panicked. The fixture is
+    // the target's points then the query, as little-endian f32 triples.
+    let raw = include_bytes!("testdata/within_boundary.f32le");
+    let v: Vec<f32> = raw
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    let mut pts: Vec<Point3> = v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let query = vec![pts.pop().expect("the query")];
+    let want = brute::nearest(&query, &pts);
+    assert_eq!(KdIndex::build(&pts).unwrap().nearest(&query).unwrap(), want);
+    assert_eq!(nearest(&query, &pts).unwrap(), want);
+    assert_eq!(
+        KdIndex::build(&pts).unwrap().knn(&query, 5).unwrap(),
+        brute::knn_cross(&query, &pts, 5)
+    );
+}
+
+#[test]
+fn repeated_points_like_a_merged_completion_match_brute_force() {
+    // A completion of a sparse scan repeats scan points (the merge refills with repetition),
+    // so exact ties at non-zero distances are common; both paths must break them as brute force.
+    let base = random_cloud(300, 41, 1.0);
+    let mut r = rand::rngs::StdRng::seed_from_u64(3);
+    for reps in [8usize, 64] {
+        let mut target: Vec<Point3> = (0..300 * reps).map(|i| base[i % 300]).collect();
+        for i in (1..target.len()).rev() {
+            target.swap(i, r.random_range(0..=i));
+        }
+        target.extend(random_cloud(5000, 42, 1.0));
+        let query = random_cloud(500, 43, 1.2);
+        let want = brute::nearest(&query, &target);
+        let index = KdIndex::build(&target).unwrap();
+        assert_eq!(index.nearest(&query).unwrap(), want, "reps {reps}");
+        assert_eq!(nearest(&query, &target).unwrap(), want, "reps {reps}");
     }
 }

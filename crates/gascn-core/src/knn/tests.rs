@@ -1,6 +1,6 @@
 use super::*;
 use proptest::prelude::*;
-use rand::{RngExt, SeedableRng};
+use rand::{seq::SliceRandom, RngExt, SeedableRng};
 
 fn random_cloud(n: usize, seed: u64, scale: f32) -> Vec<Point3> {
     let mut r = rand::rngs::StdRng::seed_from_u64(seed);
@@ -312,10 +312,7 @@ fn kd_tree_fallback_keeps_the_smallest_index_among_exact_ties() {
         .map(|i| [(i % 4) as f32, ((i / 4) % 4) as f32, (i / 16) as f32])
         .collect();
     lattice.extend_from_within(..20);
-    let mut r = rand::rngs::StdRng::seed_from_u64(11);
-    for i in (1..lattice.len()).rev() {
-        lattice.swap(i, r.random_range(0..=i));
-    }
+    lattice.shuffle(&mut rand::rngs::StdRng::seed_from_u64(11));
     let mut query = Vec::new();
     for x in 0..7 {
         for y in 0..7 {
@@ -406,9 +403,7 @@ fn repeated_points_like_a_merged_completion_match_brute_force() {
     let mut r = rand::rngs::StdRng::seed_from_u64(3);
     for reps in [8usize, 64] {
         let mut target: Vec<Point3> = (0..300 * reps).map(|i| base[i % 300]).collect();
-        for i in (1..target.len()).rev() {
-            target.swap(i, r.random_range(0..=i));
-        }
+        target.shuffle(&mut r);
         target.extend(random_cloud(5000, 42, 1.0));
         let query = random_cloud(500, 43, 1.2);
         let want = brute::nearest(&query, &target);

@@ -469,6 +469,45 @@ fn warm_start_with_lr_warmup() {
     assert_eq!(cfg["train"]["init"], init.to_str().unwrap());
 }
 
+/// `--ema`: config.json records the decay, every eval line carries the training weights'
+/// CD-L1 beside the averaged weights', a bad decay is refused before anything is written.
+#[test]
+fn ema_validates_the_averaged_weights() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let d = data.to_str().unwrap();
+    let mut args = vec!["train", "--data", d, "--out", run.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "2", "--json", "--ema", "0.9"]);
+    args.extend_from_slice(TINY);
+    ok_json(&cli(&args));
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["train"]["ema"], 0.9);
+    let evals: Vec<_> = log(&run)
+        .into_iter()
+        .filter(|l| l["kind"] == "eval")
+        .collect();
+    assert_eq!(evals.len(), 2);
+    for e in &evals {
+        let (avg, raw) = (
+            e["cd_l1"].as_f64().unwrap(),
+            e["raw_cd_l1"].as_f64().unwrap(),
+        );
+        assert!(avg.is_finite() && raw.is_finite() && avg != raw, "{e}");
+    }
+    let bad = tmp.path().join("bad");
+    let mut args = vec!["train", "--data", d, "--out", bad.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "1", "--ema", "1.5"]);
+    args.extend_from_slice(TINY);
+    let out = cli(&args);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("decay 1.5"), "{err}");
+    assert!(!bad.join("config.json").exists());
+}
+
 #[test]
 fn ablation_trains_the_four_variants_and_plots_them() {
     let tmp = tempfile::tempdir().unwrap();

@@ -392,6 +392,10 @@ struct AblationArgs {
     /// recipe from scratch: ramp:0.1:1:1000).
     #[arg(long, value_name = "SPEC", default_value = "pcn")]
     alpha: String,
+    /// Validate and keep as best an exponential moving average of the weights with this
+    /// decay per step, as `train --ema` (default: the training weights).
+    #[arg(long, value_name = "DECAY")]
+    ema: Option<f64>,
     /// Seed of the weights and of every data choice (the same for every variant).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -444,7 +448,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`, same network; the
     /// optimiser starts fresh): continue a model on new data or with a new recipe.
@@ -462,6 +466,11 @@ struct TrainArgs {
     /// moments would otherwise knock the trained weights back) [default: 0].
     #[arg(long, value_name = "STEPS")]
     lr_warmup: Option<u64>,
+    /// Validate and keep as best.safetensors an exponential moving average of the weights
+    /// with this decay per step (0.999 ≈ the last 1,000 steps) instead of the training
+    /// weights; the log's eval lines then carry the training weights' CD-L1 as raw_cd_l1.
+    #[arg(long, value_name = "DECAY")]
+    ema: Option<f64>,
     /// Network preset: paper, bottle, cpu (16,384 points, sized for CPU training), small,
     /// tiny, pcn [default: small].
     #[arg(long, value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]

@@ -67,6 +67,7 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
         },
         lr_warmup: a.lr_warmup.unwrap_or(d.lr_warmup),
         init: a.init.clone(),
+        ema: a.ema,
         ..d
     })
 }
@@ -273,6 +274,7 @@ pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
             device: a.device.clone(),
             precision: a.precision.parse()?,
             threads: a.threads,
+            ema: a.ema,
             ..TrainConfig::default()
         };
         let mut trainer = open_variant(&dir, cfg, &a.data)?;
@@ -352,9 +354,12 @@ pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
 fn open_variant(dir: &Path, cfg: TrainConfig, data: &Path) -> Result<Trainer> {
     if dir.join(gascn_core::train::trainer::LAST_FILE).is_file() {
         let mut t = Trainer::resume(dir).with_context(|| format!("resuming {}", dir.display()))?;
-        if t.config().model != cfg.model || t.config().batch_size != cfg.batch_size {
+        if t.config().model != cfg.model
+            || t.config().batch_size != cfg.batch_size
+            || t.config().ema != cfg.ema
+        {
             bail!(
-                "{} holds a run with another network or batch size; use a new --out",
+                "{} holds a run with another network, batch size or --ema; use a new --out",
                 dir.display()
             );
         }

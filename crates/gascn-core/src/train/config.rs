@@ -149,6 +149,11 @@ pub struct TrainConfig {
     /// This is how a model is trained on across sessions with new data or a new recipe.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init: Option<std::path::PathBuf>,
+    /// Keep an exponential moving average of the weights with this decay per step (e.g.
+    /// 0.999, about the last 1,000 steps) and validate and keep as `best.safetensors` the
+    /// averaged weights ([`super::average`]); `None` (default): the training weights.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ema: Option<f64>,
 }
 
 #[allow(clippy::trivially_copy_pass_by_ref)]
@@ -214,6 +219,7 @@ impl Default for TrainConfig {
             threads: None,
             precision: Precision::Fp32,
             init: None,
+            ema: None,
         }
     }
 }
@@ -276,6 +282,14 @@ impl TrainConfig {
         }
         if self.threads == Some(0) {
             return Err(Error::invalid("threads", "must be at least 1"));
+        }
+        if let Some(d) = self.ema {
+            if !(0.0..1.0).contains(&d) {
+                return Err(Error::invalid(
+                    "ema",
+                    format!("decay {d} is not in [0, 1) (0.999 averages over ~1,000 steps)"),
+                ));
+            }
         }
         crate::device::parse_device(&self.device)?;
         Ok(())

@@ -112,6 +112,14 @@ pub struct EvalRecord {
     /// Mean F-score at the evaluation's threshold τ.
     #[serde(deserialize_with = "number_or_nan")]
     pub f_score: f64,
+    /// With a weight average (`TrainConfig::ema`) the metrics above are the averaged
+    /// weights'; this is the training weights' CD-L1 on the same objects.
+    #[serde(
+        default,
+        deserialize_with = "opt_number_or_nan",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub raw_cd_l1: Option<f64>,
     /// Objects evaluated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub objects: Option<usize>,
@@ -322,6 +330,7 @@ mod tests {
                 cd_l1: 0.012,
                 cd_l2: 0.0004,
                 f_score: 0.61,
+                raw_cd_l1: None,
                 objects: None,
                 elapsed_s: Some(40.1),
             }]

@@ -11,7 +11,9 @@
 //!   [`TrainState`] as JSON in its metadata under [`STATE_KEY`].
 //! - `optim-<step>.safetensors` — Adam's first and second moments (`m.<var>`, `v.<var>`)
 //!   at that step; `last.safetensors` names its file, older ones are deleted.
-//! - `best.safetensors` — the weights with the lowest validation CD-L1 so far.
+//! - `best.safetensors` — the weights with the lowest validation CD-L1 so far: with
+//!   `TrainConfig::ema`, the averaged weights ([`super::average`]), which the optimiser file
+//!   also holds (`ema.<var>`) so a resumed run continues the same average.
 //!
 //! Every file is written to a temporary name and renamed, so a crash leaves the previous
 //! version (and the temporary file, which the next resume removes). The optimiser file is
@@ -44,6 +46,7 @@ use crate::model::checkpoint::{read_metadata, write_tensors};
 use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig, WeightInit};
 
 use super::adam::{adam_step, zero_moments, AdamConfig};
+use super::average::WeightAverage;
 use super::config::TrainConfig;
 use super::loss::completion_loss;
 
@@ -152,6 +155,7 @@ pub struct Trainer {
     model: Gascn,
     params: Vec<(String, Tensor)>,
     moments: Vec<(Tensor, Tensor)>,
+    average: Option<WeightAverage>,
     state: TrainState,
     train: Dataset,
     val: Option<Dataset>,
@@ -275,6 +279,10 @@ impl Trainer {
         let params = trainable(&vs);
         let tensors: Vec<Tensor> = params.iter().map(|(_, p)| p.shallow_clone()).collect();
         let moments = zero_moments(&tensors)?;
+        let average = config
+            .ema
+            .map(|d| WeightAverage::new(&tensors, d))
+            .transpose()?;
         let state = TrainState {
             seed: config.seed,
             ..TrainState::default()
@@ -295,6 +303,7 @@ impl Trainer {
             model,
             params,
             moments,
+            average,
             state,
             train,
             val,
@@ -334,26 +343,35 @@ impl Trainer {
             .map_err(|e| Error::format(&optim_path, "safetensors", e.to_string()))?
             .into_iter()
             .collect();
+        let mut take = |prefix: &str, name: &str, p: &Tensor| -> Result<Tensor> {
+            let key = format!("{prefix}.{name}");
+            let t = stored.remove(&key).ok_or_else(|| {
+                Error::format(&optim_path, "safetensors", format!("{key} is missing"))
+            })?;
+            if t.size() != p.size() {
+                return Err(Error::format(
+                    &optim_path,
+                    "safetensors",
+                    format!("{key}: shape {:?}, expected {:?}", t.size(), p.size()),
+                ));
+            }
+            Ok(t.f_to_kind(Kind::Float)?.f_to(device)?)
+        };
         let moments = params
             .iter()
-            .map(|(name, p)| {
-                let mut take = |prefix: &str| {
-                    let key = format!("{prefix}.{name}");
-                    let t = stored.remove(&key).ok_or_else(|| {
-                        Error::format(&optim_path, "safetensors", format!("{key} is missing"))
-                    })?;
-                    if t.size() != p.size() {
-                        return Err(Error::format(
-                            &optim_path,
-                            "safetensors",
-                            format!("{key}: shape {:?}, expected {:?}", t.size(), p.size()),
-                        ));
-                    }
-                    Ok(t.f_to_kind(Kind::Float)?.f_to(device)?)
-                };
-                Ok((take("m")?, take("v")?))
-            })
+            .map(|(name, p)| Ok((take("m", name, p)?, take("v", name, p)?)))
             .collect::<Result<Vec<_>>>()?;
+        let average = match run.train.ema {
+            None => None,
+            Some(d) => {
+                let shadow = params
+                    .iter()
+                    .map(|(name, p)| take("ema", name, p))
+                    .collect::<Result<Vec<_>>>()?;
+                let tensors: Vec<Tensor> = params.iter().map(|(_, p)| p.shallow_clone()).collect();
+                Some(WeightAverage::from_stored(&tensors, shadow, d)?)
+            }
+        };
         let (train, val) = open_splits(&run.data)?;
         setup_threads(&run.train);
         truncate_log(&run_dir.join(LOG_FILE), &state)?;
@@ -366,6 +384,7 @@ impl Trainer {
             model,
             params,
             moments,
+            average,
             state,
             train,
             val,
@@ -474,6 +493,9 @@ impl Trainer {
         stall(|| format!("optimizer@{step}"), stop)?;
         self.state.step += 1;
         self.adam(lr)?;
+        if let Some(avg) = &mut self.average {
+            avg.update(self.params.iter().map(|(_, p)| p), self.state.step)?;
+        }
         let total = parts.coarse + parts.alpha * parts.fine;
         Ok((total, parts.coarse, parts.fine, parts.alpha))
     }
@@ -563,6 +585,51 @@ impl Trainer {
         ))))
     }
 
+    /// Validates the weights the run keeps as its best: the training weights, or with a
+    /// weight average the averaged ones, then (third field) the training weights' CD-L1 too.
+    /// `None` when `stop` cut the pass short; the training weights are in place afterwards
+    /// either way.
+    #[allow(clippy::type_complexity)]
+    fn validate_for_best(
+        &mut self,
+        stop: &AtomicBool,
+    ) -> Result<Option<Option<(chamfer::Metrics, usize, Option<f64>)>>> {
+        let raw = match self.validate(stop)? {
+            Validation::Done(Some(done)) => done,
+            Validation::Done(None) => return Ok(Some(None)),
+            Validation::Stopped => return Ok(None),
+        };
+        let Some(mut avg) = self.average.take() else {
+            return Ok(Some(Some((raw.0, raw.1, None))));
+        };
+        avg.swap(self.params.iter_mut().map(|(_, p)| p))?;
+        let averaged = self.validate(stop);
+        // The training weights go back before anything else can fail or return.
+        let back = avg.swap(self.params.iter_mut().map(|(_, p)| p));
+        self.average = Some(avg);
+        back?;
+        match averaged? {
+            Validation::Done(Some((m, objects))) => Ok(Some(Some((m, objects, Some(raw.0.cd_l1))))),
+            Validation::Done(None) => Ok(Some(None)),
+            Validation::Stopped => Ok(None),
+        }
+    }
+
+    /// `best.safetensors`: the averaged weights with a weight average, else the training
+    /// weights.
+    fn save_best(&mut self, extra: &BTreeMap<String, String>) -> Result<()> {
+        let path = self.run_dir.join(BEST_FILE);
+        let Some(mut avg) = self.average.take() else {
+            return save_checkpoint(path, &self.vs, &self.model_cfg, extra);
+        };
+        avg.swap(self.params.iter_mut().map(|(_, p)| p))?;
+        let saved = save_checkpoint(path, &self.vs, &self.model_cfg, extra);
+        let back = avg.swap(self.params.iter_mut().map(|(_, p)| p));
+        self.average = Some(avg);
+        back?;
+        saved
+    }
+
     /// Writes the optimiser file, then `last.safetensors` naming it, then deletes older
     /// optimiser files.
     fn save_last(&mut self, stop: &AtomicBool) -> Result<()> {
@@ -574,6 +641,11 @@ impl Trainer {
         for ((pname, _), (m, v)) in self.params.iter().zip(&self.moments) {
             tensors.push((format!("m.{pname}"), m.f_to(Device::Cpu)?));
             tensors.push((format!("v.{pname}"), v.f_to(Device::Cpu)?));
+        }
+        if let Some(avg) = &self.average {
+            for ((pname, _), s) in self.params.iter().zip(avg.shadow()) {
+                tensors.push((format!("ema.{pname}"), s.f_to(Device::Cpu)?));
+            }
         }
         // Through write_atomic like every other file, so a kill in the middle leaves a
         // temporary file that the next resume recognises and removes.
@@ -690,16 +762,13 @@ impl Trainer {
             if eval_every > 0 && (e + 1).is_multiple_of(eval_every) {
                 let step = self.state.step;
                 stall(|| format!("validation@{step}"), stop)?;
-                let done = match self.validate(stop)? {
-                    Validation::Done(done) => done,
+                let Some(done) = self.validate_for_best(stop)? else {
                     // Saved below as "every batch of epoch e done, not validated", so a
                     // resume validates first.
-                    Validation::Stopped => {
-                        summary.stopped = true;
-                        break 'epochs;
-                    }
+                    summary.stopped = true;
+                    break 'epochs;
                 };
-                if let Some((m, objects)) = done {
+                if let Some((m, objects, raw_cd_l1)) = done {
                     let record = EvalRecord {
                         epoch: e + 1,
                         step: self.state.step,
@@ -707,6 +776,7 @@ impl Trainer {
                         cd_l1: m.cd_l1,
                         cd_l2: m.cd_l2,
                         f_score: m.f_score,
+                        raw_cd_l1,
                         objects: Some(objects),
                         elapsed_s: Some(elapsed(&session)),
                     };
@@ -719,12 +789,7 @@ impl Trainer {
                             ("train.step".to_string(), self.state.step.to_string()),
                             ("train.cd_l1".to_string(), m.cd_l1.to_string()),
                         ]);
-                        save_checkpoint(
-                            self.run_dir.join(BEST_FILE),
-                            &self.vs,
-                            &self.model_cfg,
-                            &extra,
-                        )?;
+                        self.save_best(&extra)?;
                     }
                     progress(&Progress::Eval(record.clone()));
                     summary.last_eval = Some(record);

@@ -368,3 +368,90 @@ fn an_unreadable_val_split_is_an_error_not_a_run_without_validation() {
     let err = Trainer::new(tiny_config(1), &data, tmp.path().join("run")).unwrap_err();
     assert!(err.to_string().contains("split `val`"), "{err}");
 }
+
+#[test]
+fn a_weight_average_is_validated_kept_as_best_and_resumed_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let never = AtomicBool::new(false);
+    let cfg = |epochs| TrainConfig {
+        ema: Some(0.9),
+        ..tiny_config(epochs)
+    };
+    assert!(TrainConfig {
+        ema: Some(1.0),
+        ..tiny_config(1)
+    }
+    .validate()
+    .is_err());
+
+    let full_dir = tmp.path().join("full");
+    let mut full = Trainer::new(cfg(4), &data, &full_dir).unwrap();
+    let s = full.run(&mut |_| {}, &never).unwrap();
+    let eval = s.last_eval.unwrap();
+    let raw = eval
+        .raw_cd_l1
+        .expect("the training weights' CD-L1 beside the average's");
+    assert!(raw.is_finite() && eval.cd_l1.is_finite());
+    assert!(
+        (raw - eval.cd_l1).abs() > 0.0,
+        "the average is not the training weights"
+    );
+    // Validation left the training weights in place: they evaluate to raw_cd_l1.
+    let (now, _) = full.evaluate().unwrap().unwrap();
+    assert_eq!(now.cd_l1, raw);
+
+    // best.safetensors holds the averaged weights: they differ from last.safetensors (the
+    // training weights).
+    let (_, _, best) =
+        crate::model::load_checkpoint(full_dir.join(BEST_FILE), Device::Cpu).unwrap();
+    let (_, _, last) =
+        crate::model::load_checkpoint(full_dir.join(LAST_FILE), Device::Cpu).unwrap();
+    let x = Tensor::rand([1, 64, 3], (Kind::Float, Device::Cpu));
+    let yb = tch::no_grad(|| best.forward(&x, None)).unwrap().fine;
+    let yl = tch::no_grad(|| last.forward(&x, None)).unwrap().fine;
+    assert!(f64::try_from((yb - yl).abs().max()).unwrap() > 0.0);
+
+    // Stopped after two epochs and resumed: the same training weights and the same average.
+    let split = tmp.path().join("split");
+    Trainer::new(cfg(2), &data, &split)
+        .unwrap()
+        .run(&mut |_| {}, &never)
+        .unwrap();
+    let mut resumed = Trainer::resume(&split).unwrap();
+    resumed.set_epochs(4).unwrap();
+    let r = resumed.run(&mut |_| {}, &never).unwrap();
+    assert_same_weights(&full, &resumed, "resumed with a weight average");
+    let re = r.last_eval.unwrap();
+    assert_eq!(
+        (re.cd_l1.to_bits(), re.raw_cd_l1.map(f64::to_bits)),
+        (eval.cd_l1.to_bits(), eval.raw_cd_l1.map(f64::to_bits))
+    );
+    let best_bytes = |d: &Path| {
+        let (_, _, m) = crate::model::load_checkpoint(d.join(BEST_FILE), Device::Cpu).unwrap();
+        Vec::<f32>::try_from(
+            tch::no_grad(|| m.forward(&x, None))
+                .unwrap()
+                .fine
+                .reshape([-1]),
+        )
+        .unwrap()
+    };
+    assert_eq!(best_bytes(&full_dir), best_bytes(&split));
+
+    // An optimiser file without the average cannot resume a run that keeps one.
+    let optim = resumed.state().optimizer.clone();
+    let stored = Tensor::read_safetensors(split.join(&optim)).unwrap();
+    let kept: Vec<(String, Tensor)> = stored
+        .into_iter()
+        .filter(|(k, _)| !k.starts_with("ema."))
+        .collect();
+    let named: Vec<(&str, Tensor)> = kept
+        .iter()
+        .map(|(k, t)| (k.as_str(), t.shallow_clone()))
+        .collect();
+    Tensor::write_safetensors(&named, split.join(&optim)).unwrap();
+    let err = Trainer::resume(&split).unwrap_err();
+    assert!(err.to_string().contains("ema."), "{err}");
+}

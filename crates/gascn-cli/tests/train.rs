@@ -508,6 +508,69 @@ fn ema_validates_the_averaged_weights() {
     assert!(!bad.join("config.json").exists());
 }
 
+/// `--model-config` with `--init` of a narrower network: the run trains the wider network
+/// from the checkpoint's function; a file that is not a configuration is named in the error.
+#[test]
+fn model_config_widens_a_warm_start() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let d = data.to_str().unwrap();
+    let first = tmp.path().join("first");
+    let mut args = vec!["train", "--data", d, "--out", first.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "1", "--json"]);
+    args.extend_from_slice(TINY);
+    ok_json(&cli(&args));
+    let info = ok_json(&cli(&["model-info", "--preset", "tiny", "--json"]));
+    let mut cfg = info["config"].clone();
+    cfg["coarse_fc"] = serde_json::json!([96, 96]);
+    let wide = tmp.path().join("wide.json");
+    std::fs::write(&wide, cfg.to_string()).unwrap();
+    let init = first.join("best.safetensors");
+    let opts = [
+        "--batch",
+        "2",
+        "--partial-points",
+        "64",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ];
+    let second = tmp.path().join("second");
+    let mut args = vec!["train", "--data", d, "--out", second.to_str().unwrap()];
+    args.extend_from_slice(&[
+        "--epochs",
+        "1",
+        "--json",
+        "--model-config",
+        wide.to_str().unwrap(),
+    ]);
+    args.extend_from_slice(&["--init", init.to_str().unwrap()]);
+    args.extend_from_slice(&opts);
+    ok_json(&cli(&args));
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(second.join("config.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        run["train"]["model"]["coarse_fc"],
+        serde_json::json!([96, 96])
+    );
+
+    std::fs::write(&wide, "{\"coarse_fc\": [96]}").unwrap();
+    let third = tmp.path().join("third");
+    let mut args = vec!["train", "--data", d, "--out", third.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "1", "--model-config", wide.to_str().unwrap()]);
+    args.extend_from_slice(&opts);
+    let out = cli(&args);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("wide.json") && err.contains("not a model configuration"),
+        "{err}"
+    );
+}
+
 #[test]
 fn ablation_trains_the_four_variants_and_plots_them() {
     let tmp = tempfile::tempdir().unwrap();

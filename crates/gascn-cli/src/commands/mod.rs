@@ -448,7 +448,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`, same network; the
     /// optimiser starts fresh): continue a model on new data or with a new recipe.
@@ -475,6 +475,12 @@ struct TrainArgs {
     /// tiny, pcn [default: small].
     #[arg(long, value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]
     preset: Option<String>,
+    /// The network spelled out instead of a preset: a JSON file of every width, as
+    /// `model-info --json` prints under "config". With --init of a narrower network of the
+    /// same structure (wider hidden layers), its weights are embedded so the run starts
+    /// from the same function.
+    #[arg(long, value_name = "JSON", conflicts_with_all = ["preset", "encoder", "decoder"])]
+    model_config: Option<PathBuf>,
     /// Encoder, overriding the preset's: gat (the paper's) or pointnet (PCN's; Model B).
     #[arg(long, value_parser = ["gat", "pointnet"])]
     encoder: Option<String>,

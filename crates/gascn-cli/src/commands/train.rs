@@ -34,12 +34,24 @@ fn model_spec(preset: &str, encoder: Option<&str>, decoder: Option<&str>) -> Res
 
 fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
     let d = TrainConfig::default();
-    Ok(TrainConfig {
-        model: model_spec(
+    let model = match &a.model_config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading the model configuration {}", path.display()))?;
+            let cfg: ModelConfig = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a model configuration", path.display()))?;
+            cfg.validate()
+                .with_context(|| format!("{}: invalid model configuration", path.display()))?;
+            ModelSpec::Config(Box::new(cfg))
+        }
+        None => model_spec(
             a.preset.as_deref().unwrap_or("small"),
             a.encoder.as_deref(),
             a.decoder.as_deref(),
         )?,
+    };
+    Ok(TrainConfig {
+        model,
         precision: match &a.precision {
             Some(p) => p.parse()?,
             None => d.precision,

@@ -24,6 +24,7 @@ pub mod graph;
 pub mod init;
 pub mod mlp;
 pub mod precision;
+pub mod widen;
 
 pub use checkpoint::{load_checkpoint, save_checkpoint};
 pub use config::{DecoderKind, EncoderKind, ModelConfig};

@@ -144,8 +144,10 @@ pub struct TrainConfig {
     /// bf16 keeps fp32 weights, optimiser state and loss, see [`crate::model::precision`]).
     #[serde(default)]
     pub precision: Precision,
-    /// Warm start: the run's first weights come from this checkpoint (of the same network),
-    /// the optimiser state starts at zero. `None` (default): seeded random initialisation.
+    /// Warm start: the run's first weights come from this checkpoint, the optimiser state
+    /// starts at zero. The checkpoint holds the same network, or one whose hidden widths are
+    /// narrower: it is then embedded so the wider network starts from the same function
+    /// ([`crate::model::widen`]). `None` (default): seeded random initialisation.
     /// This is how a model is trained on across sessions with new data or a new recipe.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init: Option<std::path::PathBuf>,

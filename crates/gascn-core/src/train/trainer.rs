@@ -43,6 +43,7 @@ use crate::data::{Augment, Batch, Dataset, FrameMode, Loader, LoaderConfig, Spli
 use crate::error::{Error, Result};
 use crate::io::{remove_stale_temps, write_atomic};
 use crate::model::checkpoint::{read_metadata, write_tensors};
+use crate::model::widen::load_widened;
 use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig, WeightInit};
 
 use super::adam::{adam_step, zero_moments, AdamConfig};
@@ -262,17 +263,16 @@ impl Trainer {
             }
             Some(init) => {
                 let (vs, init_cfg, model) = load_checkpoint(init, device)?;
-                if init_cfg != model_cfg {
-                    return Err(Error::invalid(
-                        "init",
-                        format!(
-                            "{} holds another network than the run's (preset or widths \
-                             differ): a warm start needs the same network",
-                            init.display()
-                        ),
-                    ));
+                if init_cfg == model_cfg {
+                    (vs, model)
+                } else {
+                    // A wider network: the checkpoint's weights embedded so that it starts
+                    // computing what the checkpoint does (model::widen checks that).
+                    drop((vs, model));
+                    let (vs, model, _) =
+                        load_widened(init, &model_cfg, WeightInit::new(config.seed), device)?;
+                    (vs, model)
                 }
-                (vs, model)
             }
         };
         model.set_precision(config.precision);

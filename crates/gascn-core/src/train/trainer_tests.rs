@@ -455,3 +455,53 @@ fn a_weight_average_is_validated_kept_as_best_and_resumed_exactly() {
     let err = Trainer::resume(&split).unwrap_err();
     assert!(err.to_string().contains("ema."), "{err}");
 }
+
+#[test]
+fn a_warm_start_into_wider_hidden_layers_starts_from_the_same_function() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    tiny_dataset(&data);
+    let never = AtomicBool::new(false);
+    let first = tmp.path().join("first");
+    let mut t = Trainer::new(tiny_config(1), &data, &first).unwrap();
+    t.run(&mut |_| {}, &never).unwrap();
+    let (trained, _) = t.evaluate().unwrap().unwrap();
+
+    let mut wide = ModelConfig::tiny();
+    wide.coarse_fc = vec![128, 96];
+    wide.phi1[0] += 16;
+    let cfg = TrainConfig {
+        model: ModelSpec::Config(Box::new(wide.clone())),
+        init: Some(first.join(LAST_FILE)),
+        ..tiny_config(2)
+    };
+    let mut w = Trainer::new(cfg.clone(), &data, tmp.path().join("wide")).unwrap();
+    let (start, _) = w.evaluate().unwrap().unwrap();
+    assert!(
+        (start.cd_l1 - trained.cd_l1).abs() < 1e-6,
+        "{} vs {}",
+        start.cd_l1,
+        trained.cd_l1
+    );
+    assert_eq!(w.model_config(), &wide);
+    w.run(&mut |_| {}, &never).unwrap();
+
+    // A width that moves columns (the GCN's output comes first in the context that phi1
+    // reads) is refused with the checkpoint's name.
+    let mut latent = ModelConfig::tiny();
+    latent.gcn_dim += 8;
+    let err = Trainer::new(
+        TrainConfig {
+            model: ModelSpec::Config(Box::new(latent)),
+            ..cfg
+        },
+        &data,
+        tmp.path().join("latent"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("another function") && err.contains("first"),
+        "{err}"
+    );
+}

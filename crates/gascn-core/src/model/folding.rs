@@ -44,19 +44,21 @@ impl FoldingDecoder {
     /// [`crate::Error::Torch`] from libtorch.
     pub fn forward(&self, latent: &Tensor) -> Result<(Tensor, Tensor)> {
         let coarse = self.coarse.forward(latent)?;
-        let m = coarse.size()[1];
+        let (b, m) = (coarse.size()[0], coarse.size()[1]);
         let gg = self.grid.samples_per_point() as i64;
         let f = m * gg;
         let offsets: Vec<f32> = self.grid.offsets().into_iter().flatten().collect();
-        // [grid ‖ centre ‖ latent] per fine point, computed as one product per grid offset,
-        // one per coarse point and one per cloud (Mlp::forward_pairs): neither the latent
-        // (0.5 GB at PCN's widths, batch 8) nor the grid-and-centre pairs are materialised.
         let grid = Tensor::f_from_slice(&offsets)?
             .f_to_kind(latent.kind())?
             .f_to(latent.device())?
-            .f_view([gg, 2])?;
+            .f_view([1, 1, gg, 2])?
+            .f_expand([b, m, gg, 2], false)?
+            .f_reshape([b, f, 2])?;
         let centers = coarse.f_repeat_interleave_self_int(gg, 1, Some(f))?; // [B, F, 3]
-        let fine = centers.f_add(&self.folding.forward_pairs(&grid, &coarse, &[latent])?)?;
+                                                                            // [grid ‖ centre ‖ latent] per fine point, the latent as a global (not repeated on
+                                                                            // each of the M·g² points: that input alone was 0.5 GB at PCN's widths, batch 8).
+        let feat = Tensor::f_cat(&[&grid, &centers], -1)?;
+        let fine = centers.f_add(&self.folding.forward_with_globals(&feat, &[latent])?)?;
         Ok((coarse, fine))
     }
 }

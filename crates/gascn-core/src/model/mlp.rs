@@ -149,7 +149,7 @@ impl Mlp {
                 ),
             });
         }
-        let h = if globals.is_empty() {
+        let mut h = if globals.is_empty() {
             precision::linear(x, &first.ws, first.bs.as_ref())?
         } else {
             let local = precision::linear(x, &first.ws.f_narrow(1, 0, fx)?, first.bs.as_ref())?;
@@ -170,11 +170,6 @@ impl Mlp {
                 None => local,
             }
         };
-        self.after_first_layer(h, n)
-    }
-
-    /// The activation of the first layer's pre-activation `h`, then the other layers.
-    fn after_first_layer(&self, mut h: Tensor, n: usize) -> Result<Tensor> {
         for (i, l) in self.layers.iter().enumerate() {
             if i > 0 {
                 h = precision::linear(&h, &l.ws, l.bs.as_ref())?;
@@ -185,66 +180,6 @@ impl Mlp {
         }
         // The chain may have run in bf16; what leaves an MLP is always fp32.
         precision::to_kind(&h, Kind::Float)
-    }
-
-    /// [`Mlp::forward_with_globals`] of the input `[o_j ‖ x_m ‖ g₁ …]` of every pair of an
-    /// offset `o_j` and a point `x_m` (PCN's folding: a grid coordinate and a coarse point),
-    /// without building it: the first layer is `W_o·o_j + (W_x·x_m + W_g·g + b)`, one small
-    /// product per offset and one per point, summed by broadcasting. The pair input has
-    /// `M·G` rows but only `M + G` distinct parts, so its product (a GEMM of `M·G` rows and a
-    /// handful of columns) and the concatenation that fed it are gone. Same values as the
-    /// concatenated form up to rounding order.
-    ///
-    /// # Shapes
-    /// `offsets [G, O]`, `x [B, M, F]`, `globals[i] [B, G_i]` with `O + F + Σ G_i = in_dim`
-    /// → `[B, M·G, widths.last()]`, the `G` rows of each point consecutive.
-    ///
-    /// # Errors
-    /// [`crate::Error::Shape`] when the widths do not add up; [`crate::Error::Torch`].
-    pub fn forward_pairs(
-        &self,
-        offsets: &Tensor,
-        x: &Tensor,
-        globals: &[&Tensor],
-    ) -> Result<Tensor> {
-        let n = self.layers.len();
-        let Some(first) = self.layers.first() else {
-            return Err(crate::Error::invalid("mlp", "forward_pairs needs a layer"));
-        };
-        let in_dim = first.ws.size()[1];
-        let (os, xs) = (offsets.size(), x.size());
-        let total = os.last().copied().unwrap_or(0)
-            + xs.last().copied().unwrap_or(0)
-            + globals.iter().map(|g| g.size()[1]).sum::<i64>();
-        if os.len() != 2 || xs.len() != 3 || total != in_dim {
-            return Err(crate::Error::Shape {
-                name: "x",
-                expected: format!(
-                    "offsets [G, O], x [B, M, F], globals [B, G_i]; O + F + ΣG_i = {in_dim}"
-                ),
-                got: format!(
-                    "{os:?}, {xs:?} and {:?}",
-                    globals.iter().map(|g| g.size()).collect::<Vec<_>>()
-                ),
-            });
-        }
-        let (g, o) = (os[0], os[1]);
-        let (b, m, f) = (xs[0], xs[1], xs[2]);
-        let per_offset = precision::linear(offsets, &first.ws.f_narrow(1, 0, o)?, None)?; // [G, out]
-        let mut per_point = precision::linear(x, &first.ws.f_narrow(1, o, f)?, first.bs.as_ref())?;
-        let mut col = o + f;
-        for gl in globals {
-            let width = gl.size()[1];
-            let part = precision::linear(gl, &first.ws.f_narrow(1, col, width)?, None)?; // [B, out]
-            per_point = per_point.f_add(&part.f_unsqueeze(1)?)?;
-            col += width;
-        }
-        let out = first.ws.size()[0];
-        let h = per_point
-            .f_unsqueeze(2)?
-            .f_add(&per_offset.f_view([1, 1, g, out])?)?
-            .f_view([b, m * g, out])?;
-        self.after_first_layer(h, n)
     }
 }
 
@@ -333,64 +268,6 @@ mod tests {
         }
         assert!(
             mlp.forward_with_globals(&x, &[&g1]).is_err(),
-            "widths must add up"
-        );
-    }
-
-    #[test]
-    fn pairs_match_the_concatenated_pair_input() {
-        let vs = nn::VarStore::new(Device::Cpu);
-        let (g, o, m, f, gw) = (4i64, 2i64, 9i64, 3i64, 6i64);
-        let mlp = Mlp::new(
-            vs.root(),
-            &MlpConfig::new(o + f + gw, &[16, 3], false, 0.2),
-            WeightInit::new(7),
-        );
-        let offsets = test_tensor(&[g, o], 61, true).to_kind(Kind::Float);
-        let x = test_tensor(&[2, m, f], 62, true).to_kind(Kind::Float);
-        let glob = test_tensor(&[2, gw], 63, true).to_kind(Kind::Float);
-        // Row m·G + j is [offset j ‖ point m ‖ global].
-        let pairs = Tensor::cat(
-            &[
-                offsets.view([1, 1, g, o]).expand([2, m, g, o], false),
-                x.unsqueeze(2).expand([2, m, g, f], false),
-                glob.view([2, 1, 1, gw]).expand([2, m, g, gw], false),
-            ],
-            -1,
-        )
-        .reshape([2, m * g, o + f + gw]);
-        for p in [precision::Precision::Fp32, precision::Precision::Bf16] {
-            let (want, got) = p.scope(|| {
-                (
-                    mlp.forward(&pairs).unwrap(),
-                    mlp.forward_pairs(&offsets, &x, &[&glob]).unwrap(),
-                )
-            });
-            assert_eq!(got.size(), [2, m * g, 3]);
-            let tol = if p == precision::Precision::Fp32 {
-                1e-5
-            } else {
-                5e-2
-            };
-            assert!(got.allclose(&want, tol, tol, false), "{p}");
-        }
-        let grads = |y: Tensor| {
-            for mut v in vs.trainable_variables() {
-                v.zero_grad();
-            }
-            y.square().sum(Kind::Float).backward();
-            vs.trainable_variables()
-                .iter()
-                .map(Tensor::grad)
-                .collect::<Vec<_>>()
-        };
-        let want = grads(mlp.forward(&pairs).unwrap());
-        let got = grads(mlp.forward_pairs(&offsets, &x, &[&glob]).unwrap());
-        for (a, b) in want.iter().zip(&got) {
-            assert!(a.allclose(b, 1e-4, 1e-4, false));
-        }
-        assert!(
-            mlp.forward_pairs(&offsets, &x, &[]).is_err(),
             "widths must add up"
         );
     }

@@ -450,8 +450,10 @@ struct TrainArgs {
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config"])]
     resume: Option<PathBuf>,
-    /// Start from these weights (a .safetensors from `gascn-cli train`, same network; the
-    /// optimiser starts fresh): continue a model on new data or with a new recipe.
+    /// Start from these weights (a .safetensors from `gascn-cli train`; the optimiser starts
+    /// fresh): continue a model on new data or with a new recipe. The same network, or one
+    /// with narrower hidden layers than --model-config's, embedded so the run starts from the
+    /// same function.
     #[arg(long, value_name = "CHECKPOINT")]
     init: Option<PathBuf>,
     /// Weight α of the fine-output loss term, by step: a number (constant), pcn (PCN's

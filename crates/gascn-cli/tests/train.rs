@@ -571,6 +571,69 @@ fn model_config_widens_a_warm_start() {
     );
 }
 
+/// `average`: two checkpoints of one run average into a checkpoint that `eval` reads; weights
+/// that do not match the checkpoints and a missing output folder are errors, with no file left.
+#[test]
+fn average_writes_the_mean_of_a_runs_checkpoints() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let d = data.to_str().unwrap();
+    let mut args = vec!["train", "--data", d, "--out", run.to_str().unwrap()];
+    args.extend_from_slice(&["--epochs", "2", "--json"]);
+    args.extend_from_slice(TINY);
+    ok_json(&cli(&args));
+    let (best, last) = (run.join("best.safetensors"), run.join("last.safetensors"));
+    let out = tmp.path().join("mean.safetensors");
+    let (b, l, o) = (
+        best.to_str().unwrap(),
+        last.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let res = cli(&["average", b, l, "-o", o, "--weights", "1,3"]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let info = ok_json(&cli(&["model-info", "--checkpoint", o, "--json"]));
+    let src = ok_json(&cli(&["model-info", "--checkpoint", b, "--json"]));
+    assert_eq!(info["config"], src["config"]);
+    let res = cli(&[
+        "eval", "--data", d, "--model", o, "--split", "val", "--json",
+    ]);
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+
+    let bad = tmp.path().join("bad.safetensors");
+    let res = cli(&[
+        "average",
+        b,
+        l,
+        "-o",
+        bad.to_str().unwrap(),
+        "--weights",
+        "1",
+    ]);
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("1 weights for 2 checkpoints"));
+    assert!(!bad.exists());
+    let res = cli(&[
+        "average",
+        b,
+        "-o",
+        tmp.path()
+            .join("no/such/dir/x.safetensors")
+            .to_str()
+            .unwrap(),
+    ]);
+    assert!(!res.status.success());
+}
+
 #[test]
 fn ablation_trains_the_four_variants_and_plots_them() {
     let tmp = tempfile::tempdir().unwrap();

@@ -114,6 +114,15 @@ enum Command {
     /// ablations) or from a checkpoint, which holds its own configuration.
     #[command(after_help = EXIT_CODES)]
     ModelInfo(ModelInfoArgs),
+    /// Average checkpoints of one network, variable by variable, into a new checkpoint.
+    ///
+    /// Checkpoints of one training lineage (the same network trained on from the same start:
+    /// a run's epochs, or sessions that warm-started one from another) average into weights
+    /// nearer the centre of their minimum, often better than any of them; check the result
+    /// with `gascn-cli eval`. Networks trained apart from different initial weights do not
+    /// average into a working network.
+    #[command(after_help = EXIT_CODES)]
+    Average(AverageArgs),
     /// Plot training and validation curves of training runs to PNG (the paper's Fig. 6).
     ///
     /// Reads RUN_DIR/log.jsonl of each run and writes train_loss.png (training loss against
@@ -529,6 +538,19 @@ struct TrainArgs {
 }
 
 #[derive(Debug, Args)]
+struct AverageArgs {
+    /// Checkpoints (.safetensors written by gascn) of the same network.
+    #[arg(required = true, value_name = "CHECKPOINT")]
+    checkpoints: Vec<PathBuf>,
+    /// The averaged checkpoint to write (atomically).
+    #[arg(short = 'o', long, value_name = "OUT")]
+    out: PathBuf,
+    /// Relative weight of each checkpoint, comma-separated, in order [default: equal].
+    #[arg(long, value_name = "W,W,…", value_delimiter = ',')]
+    weights: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Args)]
 struct ModelInfoArgs {
     /// Preset: paper (9.5M, 16,384 points), bottle (3×3 grid, 9,216 points), small, tiny,
     /// pcn (PointNet encoder + folding decoder at PCN's sizes).
@@ -840,6 +862,7 @@ pub fn run(args: impl IntoIterator<Item = OsString>) -> Result<ExitCode> {
         Command::Scan(a) => data::scan(&a),
         Command::DepthToCloud(a) => data::depth_to_cloud(&a),
         Command::ModelInfo(a) => model::model_info(&a),
+        Command::Average(a) => model::average(&a),
         Command::Plot(a) => plot::plot(&a),
         Command::Train(a) => train::train(&a),
         Command::Ablation(a) => train::ablation(&a),

@@ -1,10 +1,38 @@
-//! `model-info`: a network's configuration and trainable parameter counts.
+//! `model-info`: a network's configuration and trainable parameter counts; `average`: the
+//! mean of checkpoints of one network.
 
 use anyhow::{Context, Result};
 use gascn_core::model::{self, checkpoint, Gascn, ModelConfig, WeightInit};
 use tch::{nn::VarStore, Device};
 
-use super::ModelInfoArgs;
+use super::{AverageArgs, ModelInfoArgs};
+
+pub(super) fn average(a: &AverageArgs) -> Result<()> {
+    let (vs, cfg, _) =
+        checkpoint::average_checkpoints(&a.checkpoints, a.weights.as_deref(), Device::Cpu)
+            .context("averaging checkpoints")?;
+    let sources: Vec<String> = a
+        .checkpoints
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    let mut extra = std::collections::BTreeMap::from([(
+        "average.of".to_string(),
+        serde_json::to_string(&sources)?,
+    )]);
+    if let Some(w) = &a.weights {
+        extra.insert("average.weights".to_string(), serde_json::to_string(w)?);
+    }
+    checkpoint::save_checkpoint(&a.out, &vs, &cfg, &extra)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} (the mean of {} checkpoints, {} parameters)",
+        a.out.display(),
+        a.checkpoints.len(),
+        model::parameter_count(&vs)
+    );
+    Ok(())
+}
 
 pub(super) fn model_info(a: &ModelInfoArgs) -> Result<()> {
     let (vs, cfg) = match &a.checkpoint {

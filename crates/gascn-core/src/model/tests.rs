@@ -470,3 +470,54 @@ fn bf16_forward_is_close_to_fp32_for_every_variant() {
         assert_eq!(max_abs_diff(&frozen.coarse, &approx.coarse), 0.0);
     }
 }
+
+#[test]
+fn averaged_checkpoints_are_the_weighted_mean_of_each_variable() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = ModelConfig::tiny();
+    let paths: Vec<_> = (0..3u64)
+        .map(|seed| {
+            let (vs, _) = build(&cfg, 10 + seed);
+            let p = dir.path().join(format!("{seed}.safetensors"));
+            save_checkpoint(&p, &vs, &cfg, &BTreeMap::new()).unwrap();
+            p
+        })
+        .collect();
+    let loaded: Vec<_> = paths
+        .iter()
+        .map(|p| load_checkpoint(p, Device::Cpu).unwrap().0.variables())
+        .collect();
+    let w = [1.0, 2.0, 1.0];
+    let (vs, got_cfg, model) =
+        checkpoint::average_checkpoints(&paths, Some(&w), Device::Cpu).unwrap();
+    assert_eq!(got_cfg, cfg);
+    for (name, t) in vs.variables() {
+        let want =
+            (&loaded[0][&name] * 0.25) + (&loaded[1][&name] * 0.5) + (&loaded[2][&name] * 0.25);
+        assert!(t.allclose(&want, 1e-6, 1e-7, false), "{name}");
+    }
+    // The averaged network runs, and one checkpoint averages to itself.
+    let x = cloud(1, 30, 5);
+    assert!(model.forward(&x, None).is_ok());
+    let (one, _, _) = checkpoint::average_checkpoints(&paths[..1], None, Device::Cpu).unwrap();
+    for (name, t) in one.variables() {
+        assert!(t.equal(&loaded[0][&name]), "{name}");
+    }
+    // Mismatches are errors naming the problem.
+    let other_cfg = ModelConfig::small();
+    let (ovs, _) = build(&other_cfg, 1);
+    let other = dir.path().join("other.safetensors");
+    save_checkpoint(&other, &ovs, &other_cfg, &BTreeMap::new()).unwrap();
+    let err = checkpoint::average_checkpoints(&[&paths[0], &other], None, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("other.safetensors") && err.contains("another network"),
+        "{err}"
+    );
+    let none: [&std::path::Path; 0] = [];
+    assert!(checkpoint::average_checkpoints(&none, None, Device::Cpu).is_err());
+    assert!(checkpoint::average_checkpoints(&paths, Some(&[1.0]), Device::Cpu).is_err());
+    assert!(checkpoint::average_checkpoints(&paths, Some(&[0.0, 0.0, 0.0]), Device::Cpu).is_err());
+    assert!(checkpoint::average_checkpoints(&paths, Some(&[1.0, -1.0, 1.0]), Device::Cpu).is_err());
+}

@@ -289,7 +289,7 @@ fn build(p: Parsed, path: &Path, device: Device) -> Result<(nn::VarStore, ModelC
 ///
 /// Checkpoints of one training lineage (the same network trained on from the same start)
 /// lie near one minimum, and their mean lies nearer its centre than any of them: averaging
-/// the shipped `cpu` weights with three later checkpoints of the lineage scored 30.68 CD-L1
+/// the shipped `cpu` weights with three later checkpoints of the lineage scored 30.69 CD-L1
 /// ×1e3 on all 303 validation objects against 31.11 for the best single one. Checkpoints
 /// trained apart from different initial weights do not average into a working network.
 ///

@@ -5,7 +5,7 @@
 //! `cpu` preset swings by ±1 ×1e-3 CD-L1 from one epoch to the next (session 5: 31.8–33.2
 //! over 7 epochs) while the training weights wander around a minimum. The average of weights
 //! from the same run sits nearer its centre: averaging the shipped weights with three later
-//! checkpoints of the same lineage gave 30.68 on all 303 validation objects against 31.11 for
+//! checkpoints of the same lineage gave 30.69 on all 303 validation objects against 31.11 for
 //! the best single one (MODEL_CARD, "What each part of the recipe gave").
 //!
 //! The shadow `s` of each weight `w` follows `s ← d·s + (1 − d)·w` after every optimiser

@@ -527,16 +527,8 @@ fn model_config_widens_a_warm_start() {
     let wide = tmp.path().join("wide.json");
     std::fs::write(&wide, cfg.to_string()).unwrap();
     let init = first.join("best.safetensors");
-    let opts = [
-        "--batch",
-        "2",
-        "--partial-points",
-        "64",
-        "--device",
-        "cpu",
-        "--threads",
-        "1",
-    ];
+    // TINY without its --preset: --model-config names the network.
+    let opts = &TINY[2..];
     let second = tmp.path().join("second");
     let mut args = vec!["train", "--data", d, "--out", second.to_str().unwrap()];
     args.extend_from_slice(&[
@@ -547,7 +539,7 @@ fn model_config_widens_a_warm_start() {
         wide.to_str().unwrap(),
     ]);
     args.extend_from_slice(&["--init", init.to_str().unwrap()]);
-    args.extend_from_slice(&opts);
+    args.extend_from_slice(opts);
     ok_json(&cli(&args));
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(second.join("config.json")).unwrap())
@@ -561,7 +553,7 @@ fn model_config_widens_a_warm_start() {
     let third = tmp.path().join("third");
     let mut args = vec!["train", "--data", d, "--out", third.to_str().unwrap()];
     args.extend_from_slice(&["--epochs", "1", "--model-config", wide.to_str().unwrap()]);
-    args.extend_from_slice(&opts);
+    args.extend_from_slice(opts);
     let out = cli(&args);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

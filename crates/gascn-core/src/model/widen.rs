@@ -105,28 +105,29 @@ pub fn widen_into(
     Ok(diff)
 }
 
-/// The wider network of `dst_cfg` initialised from `seed` with the checkpoint's weights
-/// embedded (see [`widen_into`]), on `device`.
+/// The wider network of `dst_cfg`, freshly initialised from `init`, with the already loaded
+/// checkpoint `src` (read from `checkpoint`, which names it in errors) embedded (see
+/// [`widen_into`]), on `src_vs`'s device.
 ///
 /// # Errors
-/// As [`widen_into`] and [`super::load_checkpoint`].
-pub fn load_widened(
+/// As [`widen_into`], the problem prefixed with the checkpoint's path.
+pub fn widened(
+    src_vs: &nn::VarStore,
+    src: &Gascn,
     checkpoint: &std::path::Path,
     dst_cfg: &ModelConfig,
     init: super::WeightInit,
-    device: Device,
-) -> Result<(nn::VarStore, Gascn, f64)> {
-    let (src_vs, _, src) = super::load_checkpoint(checkpoint, device)?;
-    let vs = nn::VarStore::new(device);
+) -> Result<(nn::VarStore, Gascn)> {
+    let vs = nn::VarStore::new(src_vs.device());
     let model = Gascn::new(&vs.root(), dst_cfg, init)?;
-    let diff = widen_into(&src_vs, &src, &vs, &model).map_err(|e| match e {
+    widen_into(src_vs, src, &vs, &model).map_err(|e| match e {
         Error::InvalidArgument { name, problem } => Error::InvalidArgument {
             name,
             problem: format!("{}: {problem}", checkpoint.display()),
         },
         e => e,
     })?;
-    Ok((vs, model, diff))
+    Ok((vs, model))
 }
 
 /// Largest absolute difference of coarse, fine and σ outputs of two networks on a fixed

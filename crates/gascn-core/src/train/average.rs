@@ -123,7 +123,8 @@ impl WeightAverage {
     }
 }
 
-fn check_decay(decay: f64) -> Result<()> {
+/// `decay` in `[0, 1)`, or [`Error::InvalidArgument`] saying why (also `TrainConfig::validate`).
+pub(crate) fn check_decay(decay: f64) -> Result<()> {
     if (0.0..1.0).contains(&decay) {
         Ok(())
     } else {

@@ -286,12 +286,7 @@ impl TrainConfig {
             return Err(Error::invalid("threads", "must be at least 1"));
         }
         if let Some(d) = self.ema {
-            if !(0.0..1.0).contains(&d) {
-                return Err(Error::invalid(
-                    "ema",
-                    format!("decay {d} is not in [0, 1) (0.999 averages over ~1,000 steps)"),
-                ));
-            }
+            super::average::check_decay(d)?;
         }
         crate::device::parse_device(&self.device)?;
         Ok(())

@@ -43,7 +43,7 @@ use crate::data::{Augment, Batch, Dataset, FrameMode, Loader, LoaderConfig, Spli
 use crate::error::{Error, Result};
 use crate::io::{remove_stale_temps, write_atomic};
 use crate::model::checkpoint::{read_metadata, write_tensors};
-use crate::model::widen::load_widened;
+use crate::model::widen::widened;
 use crate::model::{load_checkpoint, save_checkpoint, Gascn, ModelConfig, WeightInit};
 
 use super::adam::{adam_step, zero_moments, AdamConfig};
@@ -268,10 +268,7 @@ impl Trainer {
                 } else {
                     // A wider network: the checkpoint's weights embedded so that it starts
                     // computing what the checkpoint does (model::widen checks that).
-                    drop((vs, model));
-                    let (vs, model, _) =
-                        load_widened(init, &model_cfg, WeightInit::new(config.seed), device)?;
-                    (vs, model)
+                    widened(&vs, &model, init, &model_cfg, WeightInit::new(config.seed))?
                 }
             }
         };
@@ -599,16 +596,10 @@ impl Trainer {
             Validation::Done(None) => return Ok(Some(None)),
             Validation::Stopped => return Ok(None),
         };
-        let Some(mut avg) = self.average.take() else {
+        let Some(averaged) = self.with_averaged_weights(|t| t.validate(stop))? else {
             return Ok(Some(Some((raw.0, raw.1, None))));
         };
-        avg.swap(self.params.iter_mut().map(|(_, p)| p))?;
-        let averaged = self.validate(stop);
-        // The training weights go back before anything else can fail or return.
-        let back = avg.swap(self.params.iter_mut().map(|(_, p)| p));
-        self.average = Some(avg);
-        back?;
-        match averaged? {
+        match averaged {
             Validation::Done(Some((m, objects))) => Ok(Some(Some((m, objects, Some(raw.0.cd_l1))))),
             Validation::Done(None) => Ok(Some(None)),
             Validation::Stopped => Ok(None),
@@ -619,15 +610,29 @@ impl Trainer {
     /// weights.
     fn save_best(&mut self, extra: &BTreeMap<String, String>) -> Result<()> {
         let path = self.run_dir.join(BEST_FILE);
+        let save = |t: &mut Trainer| save_checkpoint(&path, &t.vs, &t.model_cfg, extra);
+        match self.with_averaged_weights(save)? {
+            Some(()) => Ok(()),
+            None => save(self),
+        }
+    }
+
+    /// `f` run with the averaged weights in the network's variables, the training weights
+    /// put back afterwards whatever `f` returned; `None` (and `f` not run) without an average.
+    fn with_averaged_weights<T>(
+        &mut self,
+        f: impl FnOnce(&mut Trainer) -> Result<T>,
+    ) -> Result<Option<T>> {
         let Some(mut avg) = self.average.take() else {
-            return save_checkpoint(path, &self.vs, &self.model_cfg, extra);
+            return Ok(None);
         };
         avg.swap(self.params.iter_mut().map(|(_, p)| p))?;
-        let saved = save_checkpoint(path, &self.vs, &self.model_cfg, extra);
+        let out = f(self);
+        // The training weights go back before anything else can fail or return.
         let back = avg.swap(self.params.iter_mut().map(|(_, p)| p));
         self.average = Some(avg);
         back?;
-        saved
+        out.map(Some)
     }
 
     /// Writes the optimiser file, then `last.safetensors` naming it, then deletes older

@@ -5,7 +5,7 @@
 //! First the bundled default model on the bundled real scan (the YCB cup,
 //! `examples/data/065-c_cups_partial.pcd`), as `gascn-cli complete` runs it (scan kept) and
 //! raw: the merge's cost depends on where the predicted points lie, so this is the number
-//! for issue 13's latency bar. Then the `cpu` (the default model's network), `paper`,
+//! for issue 13's latency bar; and the same cup as a dense scan (16 × its points, scan kept). Then the `cpu` (the default model's network), `paper`,
 //! `small` and `pcn` (PCN's layout at paper sizes) presets with random weights, fp32 and
 //! bf16, raw (the network's speed does not depend on its weights).
 //!
@@ -65,6 +65,15 @@ fn bench(c: &mut Criterion) {
     )
     .expect("the bundled scan");
     let cup = cup.points;
+    // A dense scan like a 640×480 camera's close up (~76,000 points on the object): the cup's
+    // points 16 times, each copy offset by under a tenth of a millimetre. The merge's refill
+    // sorts the scan, so its cost grows with the scan's size.
+    let dense: Vec<Point3> = (0..16)
+        .flat_map(|k| {
+            let o = [k % 4, (k / 4) % 4, k % 3].map(|v| (v as f32 - 1.5) * 2e-5);
+            cup.iter().map(move |p| [p[0] + o[0], p[1] + o[1], p[2] + o[2]])
+        })
+        .collect();
     for keep_input in [true, false] {
         let comp = Completer::default_model(CompleterOptions {
             device: "cpu".into(),
@@ -77,6 +86,11 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("default cup single {name}"), |b| {
             b.iter(|| comp.complete(&cup).expect("complete"));
         });
+        if keep_input {
+            g.bench_function(format!("default dense cup single {name}"), |b| {
+                b.iter(|| comp.complete(&dense).expect("complete"));
+            });
+        }
     }
     for preset in ["cpu", "paper", "small", "pcn"] {
         for precision in [Precision::Fp32, Precision::Bf16] {

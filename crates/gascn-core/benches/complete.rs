@@ -71,7 +71,8 @@ fn bench(c: &mut Criterion) {
     let dense: Vec<Point3> = (0..16)
         .flat_map(|k| {
             let o = [k % 4, (k / 4) % 4, k % 3].map(|v| (v as f32 - 1.5) * 2e-5);
-            cup.iter().map(move |p| [p[0] + o[0], p[1] + o[1], p[2] + o[2]])
+            cup.iter()
+                .map(move |p| [p[0] + o[0], p[1] + o[1], p[2] + o[2]])
         })
         .collect();
     for keep_input in [true, false] {

@@ -51,6 +51,7 @@ pub mod registration;
 pub mod render;
 pub mod seed;
 pub mod shapes;
+pub mod subsample;
 mod test_hook;
 pub mod train;
 

@@ -29,8 +29,9 @@ pub fn spread(n: usize, count: usize, seed: u64) -> Vec<usize> {
 const VOXEL_BITS: u32 = 10;
 
 /// `keys` (a 30-bit code in the high half, an index in the low half, indices ascending) sorted
-/// by code, stably: three counting-sort passes of 10 bits. A comparison sort of a 76,000-point
-/// scan's keys took 2.5 ms, most of the refill's time; this takes a fraction of it.
+/// by code, stably: three counting-sort passes of 10 bits. Written here because the crates we
+/// use have no radix sort; with `sort_unstable` the whole draw from a 76,000-point scan took
+/// 3.5 ms, with this 2.1 ms.
 fn sort_by_code(mut keys: Vec<u64>) -> Vec<u64> {
     let mut out = vec![0u64; keys.len()];
     for pass in 0..3 {
@@ -73,8 +74,8 @@ fn part_by_two(v: u32) -> u32 {
 /// 12.97 / F@1 % diag 0.584 (a uniform draw) to 12.93 / 0.586, no group worse.
 ///
 /// `count ≥ scan.len()` uses every point once per pass instead ([`spread`]). Linear in the
-/// scan's size (a counting sort of its voxel codes): ~2 ms for 76,000 points on this machine's
-/// two cores. Deterministic for a seed. Coordinates are expected finite (validated clouds).
+/// scan's size (a counting sort of its voxel codes): ~2 ms for 76,000 points on one core of
+/// the development machine. Deterministic for a seed. Coordinates are expected finite (validated clouds).
 #[must_use]
 pub fn spread_evenly(scan: &[Point3], count: usize, seed: u64) -> Vec<usize> {
     use rand::{seq::SliceRandom, SeedableRng};

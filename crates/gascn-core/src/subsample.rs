@@ -75,7 +75,8 @@ fn part_by_two(v: u32) -> u32 {
 ///
 /// `count ≥ scan.len()` uses every point once per pass instead ([`spread`]). Linear in the
 /// scan's size (a counting sort of its voxel codes): ~2 ms for 76,000 points on one core of
-/// the development machine. Deterministic for a seed. Coordinates are expected finite (validated clouds).
+/// the development machine. Deterministic for a seed. Coordinates are expected finite
+/// (validated clouds).
 #[must_use]
 pub fn spread_evenly(scan: &[Point3], count: usize, seed: u64) -> Vec<usize> {
     use rand::{seq::SliceRandom, SeedableRng};

@@ -412,9 +412,7 @@ mod tests {
         assert!(within > SPARSE_REFILL * scan.len());
         // A dense scan is never capped, even where it hands over more than SPARSE_REFILL
         // predicted points per scan point: 5 points 0.001 apart (0.07 % of the diagonal).
-        let dense: Vec<Point3> = (0..5)
-            .map(|i| [0.5 + 0.001 * i as f32, 0.5, 0.0])
-            .collect();
+        let dense: Vec<Point3> = (0..5).map(|i| [0.5 + 0.001 * i as f32, 0.5, 0.0]).collect();
         let d = merge_observed(&fine, None, &dense, None, 2).unwrap();
         let radius = (COVERED_SPACINGS / 39.0).max(COVERED_DIAGONAL * 2f64.sqrt());
         let covered = fine

@@ -346,19 +346,18 @@ impl Completer {
             // gives points spread over the space it occupies rather than a uniform draw of its
             // points (which keeps the camera's density bias): on the training data's
             // validation split (606 views, session-6 weights) the raw output's CD-L1/diag ×1e3
-            // / F@1 % diag went 13.29 / 0.566 → 13.22 / 0.568 (another seed of the even draw:
-            // 13.21 / 0.569), though training draws uniformly.
+            // / F@1 % diag went 13.29 / 0.566 → 13.21 / 0.569 (a numpy prototype with two
+            // seeds of the draw: 13.22 / 0.568 and 13.21 / 0.569), though training draws
+            // uniformly.
             let n = n.max(min);
-            local = if local.len() > n {
+            if local.len() > n {
                 let idx = crate::subsample::spread_evenly(&local, n, self.options.seed);
-                let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
-                let chosen: Vec<Point3> = idx.iter().map(|&i| local[i]).collect();
-                // In a seeded random order, as the training loader gives its inputs.
-                resample(&chosen, n, &mut rng)
-            } else {
-                let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
-                resample(&local, n, &mut rng)
-            };
+                local = idx.iter().map(|&i| local[i]).collect();
+            }
+            // In a seeded random order (with repeats when the scan is smaller), as the
+            // training loader gives its inputs.
+            let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
+            local = resample(&local, n, &mut rng);
         }
         let observed = self.options.keep_input.then(|| (full, points.to_f64()));
         Ok(Prepared {

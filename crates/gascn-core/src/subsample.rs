@@ -3,8 +3,7 @@
 //! A depth camera's scan is dense where a surface is near the camera or faces it and sparse
 //! where it is far or grazing, so a uniform draw of its points copies that bias: the sparse
 //! parts stay sparse. [`spread_evenly`] draws a subset spread over the space the cloud
-//! occupies instead; `complete` uses it for the network's input and for the scan points it
-//! puts back into a completion.
+//! occupies instead; `complete` uses it for the scan points it puts back into a completion.
 
 use crate::cloud::Point3;
 

@@ -97,8 +97,7 @@ impl Completion {
 ///     device: ``"auto"`` (CUDA when libtorch sees a GPU, else the CPU), ``"cpu"``,
 ///         ``"cuda"`` or ``"cuda:N"``.
 ///     input_points: resample every cloud to this many points before the network (the
-///         training size, 2048; from a larger cloud a subset spread evenly over the space
-///         it occupies); None feeds each cloud as it is.
+///         training size, 2048); None feeds each cloud as it is.
 ///     up: the scan's up direction, three numbers in the scan's frame (any length, e.g. minus
 ///         gravity); None: the scan is already z-up, like the training data.
 ///     precision: ``"fp32"`` or ``"bf16"`` (the Linear layers' arithmetic).

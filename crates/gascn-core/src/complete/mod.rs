@@ -7,9 +7,7 @@
 //!    becomes the model's up axis (+z, the convention of the training data).
 //! 2. [`Normalization::from_partial`]: bounding-box centre to the origin, half-diagonal to 1.
 //! 3. The cloud is resampled to [`CompleterOptions::input_points`] (the training input size;
-//!    a larger scan gives points spread over the space it occupies,
-//!    [`crate::subsample::spread_evenly`]; seeded, so the same cloud always gives the same
-//!    output).
+//!    seeded, so the same cloud always gives the same output).
 //! 4. The network runs (no gradient) on the chosen device.
 //! 5. Everything is mapped back: points by the inverse similarity and rotation, normals by the
 //!    rotation, σ by the scale (so σ is in the scan's units).
@@ -55,9 +53,7 @@ pub struct CompleterOptions {
     /// `auto` (CUDA when libtorch sees a GPU, else CPU), `cpu`, `cuda` or `cuda:N`.
     pub device: String,
     /// Resample every input to this many points before the network (default 2,048, the
-    /// training size; from a larger cloud a subset spread evenly over the space it occupies,
-    /// [`crate::subsample::spread_evenly`]); `None` feeds each cloud as it is (batches are
-    /// then padded and masked).
+    /// training size); `None` feeds each cloud as it is (batches are then padded and masked).
     pub input_points: Option<usize>,
     /// The scan's up direction (any length, in the scan's frame), e.g. minus gravity from the
     /// robot's IMU. `None`: the scan is already z-up, like the training data.
@@ -342,22 +338,15 @@ impl Completer {
         let full: Vec<Point3> = exact.iter().map(|&p| norm.apply_f64(p)).collect();
         let mut local = full.clone();
         if let Some(n) = self.options.input_points {
-            // Seeded by the options only, so one cloud always gives one answer. A larger scan
-            // gives points spread over the space it occupies rather than a uniform draw of its
-            // points (which keeps the camera's density bias): on the training data's
-            // validation split (606 views, session-6 weights) the raw output's CD-L1/diag ×1e3
-            // / F@1 % diag went 13.29 / 0.566 → 13.21 / 0.569 (a numpy prototype with two
-            // seeds of the draw: 13.22 / 0.568 and 13.21 / 0.569), though training draws
-            // uniformly.
-            let n = n.max(min);
-            if local.len() > n {
-                let idx = crate::subsample::spread_evenly(&local, n, self.options.seed);
-                local = idx.iter().map(|&i| local[i]).collect();
-            }
-            // In a seeded random order (with repeats when the scan is smaller), as the
-            // training loader gives its inputs.
+            // Seeded by the options only, so one cloud always gives one answer. A uniform draw
+            // of the scan's points, as in training. Measured and not adopted (session 7):
+            // drawing them evenly over the space the scan occupies (`subsample::spread_evenly`)
+            // helped the validation split (raw CD-L1/diag ×1e3 / F@1 % diag 13.29 / 0.566 →
+            // 13.21 / 0.569) but not the cross-protocol set (delivered 12.37 / 0.616 → 12.40 /
+            // 0.617, flat objects 16.39 → 16.80, real YCB objects 16.87 → 17.15): the network
+            // is trained on the camera's density and keeps wanting it.
             let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);
-            local = resample(&local, n, &mut rng);
+            local = resample(&local, n.max(min), &mut rng);
         }
         let observed = self.options.keep_input.then(|| (full, points.to_f64()));
         Ok(Prepared {

@@ -363,31 +363,3 @@ fn the_scan_is_kept_by_default_at_the_same_size_with_its_exact_coordinates() {
         .iter()
         .all(|p| raw_exact.contains(&p.map(f64::to_bits))));
 }
-
-/// The network's input from a scan larger than `input_points` is spread over the space the
-/// scan occupies: a cap scanned 20× denser on one side still gives its sparse side about its
-/// share of the area, where a uniform draw of the points would give it ~1/21.
-#[test]
-fn the_input_is_drawn_evenly_from_a_scan_of_uneven_density() {
-    let (_d, c) = tiny_completer(cpu());
-    let scan: Vec<Point3> = cap(40_000, 0.05, [0.0, 0.0, 0.0])
-        .into_iter()
-        .enumerate()
-        .filter(|(i, p)| p[0] < 0.0 || i % 20 == 0)
-        .map(|(_, p)| p)
-        .collect();
-    let sparse = scan.iter().filter(|p| p[0] >= 0.0).count();
-    assert!(sparse * 15 < scan.len(), "{sparse} of {}", scan.len());
-    let prepared = c.prepare_cloud(Coords::F32(&scan)).unwrap();
-    assert_eq!(prepared.points.len(), 256);
-    // x = 0 in the model's frame (centred and scaled, no up rotation: the sign of x is kept).
-    let split = prepared.norm.apply_f64([0.0, 0.0, 0.0])[0];
-    let chosen = prepared.points.iter().filter(|p| p[0] >= split).count();
-    assert!(
-        chosen * 4 > 256,
-        "{chosen} of 256 input points on the sparse side"
-    );
-    // Deterministic: the same scan gives the same input.
-    let again = c.prepare_cloud(Coords::F32(&scan)).unwrap();
-    assert_eq!(again.points, prepared.points);
-}

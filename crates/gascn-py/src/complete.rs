@@ -100,7 +100,8 @@ impl Completion {
 ///         training size, 2048); None feeds each cloud as it is.
 ///     up: the scan's up direction, three numbers in the scan's frame (any length, e.g. minus
 ///         gravity); None: the scan is already z-up, like the training data.
-///     precision: ``"fp32"`` or ``"bf16"`` (the Linear layers' arithmetic).
+///     precision: ``"fp32"``, ``"bf16"`` or ``"auto"`` (the Linear layers' arithmetic; ``auto``: bf16
+///         where the CPU has it natively, AVX512-BF16, else fp32).
 ///     batch_size: clouds per forward pass in :meth:`complete_batch`, ≥ 1.
 ///     seed: seed of the input resampling, ``0 ≤ seed < 2**64``.
 ///     keep_input: put the scan's own points back where it has returns (the output keeps its

@@ -189,8 +189,9 @@ struct CompleteArgs {
     /// Device: auto (CUDA when available), cpu, cuda, cuda:N.
     #[arg(long, default_value = "auto")]
     device: String,
-    /// Arithmetic of the network's Linear layers: fp32 or bf16.
-    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    /// Arithmetic of the network's Linear layers: fp32, bf16, or auto (bf16 where the CPU has
+    /// it natively — AVX512-BF16 — fp32 elsewhere).
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16", "auto"])]
     precision: String,
     /// The scan's up direction: x, y, z, -y … or X,Y,Z (default: z, the training data's).
     #[arg(long, allow_hyphen_values = true)]
@@ -354,8 +355,9 @@ struct EvalArgs {
     /// Device: auto, cpu, cuda, cuda:N.
     #[arg(long, default_value = "auto")]
     device: String,
-    /// Arithmetic of the network's Linear layers: fp32 or bf16.
-    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    /// Arithmetic of the network's Linear layers: fp32, bf16, or auto (bf16 where the CPU has
+    /// it natively — AVX512-BF16 — fp32 elsewhere).
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16", "auto"])]
     precision: String,
     /// Clouds per forward pass.
     #[arg(long, default_value_t = 8)]
@@ -417,8 +419,9 @@ struct AblationArgs {
     /// Device: auto, cpu, cuda, cuda:N.
     #[arg(long, default_value = "auto")]
     device: String,
-    /// Arithmetic of the Linear layers: fp32 or bf16.
-    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16"])]
+    /// Arithmetic of the Linear layers: fp32, bf16, or auto (bf16 where the CPU has it
+    /// natively — AVX512-BF16 — fp32 elsewhere).
+    #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16", "auto"])]
     precision: String,
     /// libtorch threads (default: libtorch's choice).
     #[arg(long)]
@@ -498,9 +501,10 @@ struct TrainArgs {
     /// Decoder, overriding the preset's: adaptive-grid (the paper's) or folding (PCN's; Model A).
     #[arg(long, value_parser = ["adaptive-grid", "folding"])]
     decoder: Option<String>,
-    /// Arithmetic of the Linear layers: fp32, or bf16 (fp32 weights, optimiser and loss;
-    /// fast on CPUs with AMX-BF16 and on recent GPUs) [default: fp32].
-    #[arg(long, value_parser = ["fp32", "bf16"])]
+    /// Arithmetic of the Linear layers: fp32, bf16 (fp32 weights, optimiser and loss; fast on
+    /// CPUs with AVX512-BF16 or AMX and on recent GPUs, ~13× slower than fp32 where the CPU
+    /// emulates it), or auto (bf16 where the CPU has it natively, fp32 elsewhere) [default: fp32].
+    #[arg(long, value_parser = ["fp32", "bf16", "auto"])]
     precision: Option<String>,
     /// Total epochs of the run (default 100 for a new run; on --resume, the run's own).
     #[arg(long)]

@@ -7,7 +7,8 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use gascn_core::chamfer::{CD_L1_DISPLAY_SCALE, CD_L2_DISPLAY_SCALE};
-use gascn_core::model::{Gascn, ModelConfig, WeightInit};
+use gascn_core::model::precision::cpu_has_native_bf16;
+use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::train::{read_log, ModelSpec, Progress, Summary, TrainConfig, Trainer};
 use tch::{nn::VarStore, Device};
 
@@ -121,9 +122,23 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
         }
         Trainer::new(new_config(a)?, data, out).context("starting the run")?
     };
+    warn_if_emulated(&trainer);
     install_ctrlc()?;
     let summary = run_with_progress(&mut trainer, a.json, None)?;
     report(&summary, a.json)
+}
+
+/// A bf16 run on a CPU that only emulates bf16 is an order of magnitude slower than fp32 — the
+/// opposite of what the flag is for — so say so before the first step rather than let a
+/// session's budget drain away.
+fn warn_if_emulated(trainer: &Trainer) {
+    let precision = trainer.config().precision;
+    if precision == Precision::Bf16 && trainer.device() == Device::Cpu && !cpu_has_native_bf16() {
+        eprintln!(
+            "warning: this CPU has no native bf16 (AVX512-BF16): bf16 is emulated and a step is \
+             about 13x slower than in fp32; --precision auto picks fp32 here"
+        );
+    }
 }
 
 /// Ctrl-C: the first sets [`STOP`] (the trainer finishes its step, saves and returns); a
@@ -290,6 +305,7 @@ pub(super) fn ablation(a: &AblationArgs) -> Result<()> {
             ..TrainConfig::default()
         };
         let mut trainer = open_variant(&dir, cfg, &a.data)?;
+        warn_if_emulated(&trainer);
         let params = {
             let vs = VarStore::new(Device::Cpu);
             Gascn::new(

@@ -64,6 +64,18 @@ impl Precision {
         }
     }
 
+    /// `auto` on the command line: [`Precision::Bf16`] where this CPU runs bf16 products
+    /// natively ([`cpu_has_native_bf16`]), [`Precision::Fp32`] elsewhere. It looks at the CPU
+    /// only: on a GPU, name the precision.
+    #[must_use]
+    pub fn auto() -> Precision {
+        if cpu_has_native_bf16() {
+            Precision::Bf16
+        } else {
+            Precision::Fp32
+        }
+    }
+
     /// The name used on the command line and in configs: `fp32` or `bf16`.
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -86,11 +98,34 @@ impl FromStr for Precision {
         match s.to_ascii_lowercase().as_str() {
             "fp32" | "float32" | "f32" => Ok(Precision::Fp32),
             "bf16" | "bfloat16" => Ok(Precision::Bf16),
+            "auto" => Ok(Precision::auto()),
             other => Err(Error::invalid(
                 "precision",
-                format!("unknown precision {other:?} (expected fp32 or bf16)"),
+                format!("unknown precision {other:?} (expected fp32, bf16 or auto)"),
             )),
         }
+    }
+}
+
+/// Whether this CPU has bf16 matrix arithmetic in hardware: AVX512-BF16 on x86-64 (every CPU
+/// with AMX-BF16 has it too), the BF16 extension on aarch64.
+///
+/// Without it oneDNN emulates bf16 and [`Precision::Bf16`] is far slower than fp32, not faster:
+/// the `cpu` preset trained at 1.2 samples/s in bf16 against 15.5 in fp32 on a 2-core AMD EPYC
+/// with AVX2 only (2026-12-22), where the project's Xeon with AMX gains 1.27× from bf16.
+#[must_use]
+pub fn cpu_has_native_bf16() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512bf16")
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        std::arch::is_aarch64_feature_detected!("bf16")
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        false
     }
 }
 
@@ -161,6 +196,9 @@ mod tests {
     fn parses_names() {
         assert_eq!("bf16".parse::<Precision>().unwrap(), Precision::Bf16);
         assert_eq!("FP32".parse::<Precision>().unwrap(), Precision::Fp32);
+        // `auto` follows the CPU, whatever it is.
+        let auto = "auto".parse::<Precision>().unwrap();
+        assert_eq!(auto == Precision::Bf16, cpu_has_native_bf16());
         assert!("fp16".parse::<Precision>().is_err());
     }
 

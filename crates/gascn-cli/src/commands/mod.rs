@@ -460,7 +460,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config", "repeat"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`; the optimiser starts
     /// fresh): continue a model on new data or with a new recipe. The same network, or one
@@ -485,6 +485,11 @@ struct TrainArgs {
     /// weights; the log's eval lines then carry the training weights' CD-L1 as raw_cd_l1.
     #[arg(long, value_name = "DECAY")]
     ema: Option<f64>,
+    /// Show every training object of CATEGORY (its folder name, e.g. ycb-dev) N times an
+    /// epoch, in distinct views while it has them (repeatable): real meshes are few beside
+    /// procedural ones but have many views.
+    #[arg(long, value_name = "CATEGORY:N")]
+    repeat: Vec<String>,
     /// Network preset: paper, bottle, cpu (16,384 points, sized for CPU training), small,
     /// tiny, pcn [default: small].
     #[arg(long, value_parser = ["paper", "bottle", "cpu", "small", "tiny", "pcn"])]

@@ -81,6 +81,7 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
         lr_warmup: a.lr_warmup.unwrap_or(d.lr_warmup),
         init: a.init.clone(),
         ema: a.ema,
+        repeat: parse_repeat(&a.repeat)?,
         ..d
     })
 }
@@ -126,6 +127,24 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
     install_ctrlc()?;
     let summary = run_with_progress(&mut trainer, a.json, None)?;
     report(&summary, a.json)
+}
+
+/// `--repeat CATEGORY:N` values as the config's map; a category named twice is an error.
+fn parse_repeat(specs: &[String]) -> Result<std::collections::BTreeMap<String, usize>> {
+    let mut out = std::collections::BTreeMap::new();
+    for spec in specs {
+        let parsed = spec
+            .rsplit_once(':')
+            .and_then(|(c, n)| Some((c, n.parse::<usize>().ok()?)))
+            .filter(|(c, n)| !c.is_empty() && *n >= 1);
+        let Some((category, n)) = parsed else {
+            bail!("--repeat {spec:?}: expected CATEGORY:N with N ≥ 1 (for example ycb-dev:8)");
+        };
+        if out.insert(category.to_string(), n).is_some() {
+            bail!("--repeat names {category:?} twice");
+        }
+    }
+    Ok(out)
 }
 
 /// A bf16 run on a CPU that only emulates bf16 is an order of magnitude slower than fp32 — the

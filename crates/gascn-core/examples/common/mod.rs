@@ -30,5 +30,6 @@ pub fn train_loader(
         partial_points: Some(2048),
         complete_points,
         drop_last: true,
+        repeat: std::collections::BTreeMap::new(),
     }
 }

@@ -1,6 +1,8 @@
 //! Streaming batches out of a [`Dataset`]: shuffling, view choice, normalisation,
 //! augmentation and resampling, one batch in memory at a time.
 
+use std::collections::BTreeMap;
+
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -73,6 +75,14 @@ pub struct LoaderConfig {
     pub complete_points: Option<usize>,
     /// Drop a last batch smaller than `batch_size`.
     pub drop_last: bool,
+    /// With [`ViewChoice::Random`]: each object of these categories (folder names, the
+    /// taxonomy ids) is seen this many times an epoch, each time in another of its views while
+    /// it has unused ones. Empty (the default): every object once.
+    ///
+    /// Why: real scanned meshes are few beside procedural ones (33 against 2,400 in the default
+    /// model's data), so one view each per epoch shows the network a real object in about one
+    /// sample of 80; they have many views to spare.
+    pub repeat: BTreeMap<String, usize>,
 }
 
 impl Default for LoaderConfig {
@@ -88,6 +98,7 @@ impl Default for LoaderConfig {
             partial_points: None,
             complete_points: None,
             drop_last: false,
+            repeat: BTreeMap::new(),
         }
     }
 }
@@ -194,11 +205,33 @@ impl<'a> Loader<'a> {
     /// A loader over `dataset`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a batch size or a resample size of 0, or a scale jitter
-    /// outside `[0, 1)`.
+    /// [`Error::InvalidArgument`] for a batch size or a resample size of 0, a scale jitter
+    /// outside `[0, 1)`, or a `repeat` of 0 or of a category the split does not have.
     pub fn new(dataset: &'a Dataset, config: LoaderConfig) -> Result<Loader<'a>> {
         if config.batch_size == 0 {
             return Err(Error::invalid("batch_size", "must be at least 1"));
+        }
+        for (name, &times) in &config.repeat {
+            if times == 0 {
+                return Err(Error::invalid(
+                    "repeat",
+                    format!("{name}: the count must be at least 1"),
+                ));
+            }
+            if !dataset.categories().iter().any(|c| &c.taxonomy_id == name) {
+                let known: Vec<&str> = dataset
+                    .categories()
+                    .iter()
+                    .map(|c| c.taxonomy_id.as_str())
+                    .collect();
+                return Err(Error::invalid(
+                    "repeat",
+                    format!(
+                        "the dataset has no category {name:?} (it has {})",
+                        known.join(", ")
+                    ),
+                ));
+            }
         }
         if config.partial_points == Some(0) || config.complete_points == Some(0) {
             return Err(Error::invalid(
@@ -222,11 +255,34 @@ impl<'a> Loader<'a> {
         let mut rng = ChaCha8Rng::seed_from_u64(mix(self.config.seed, epoch, u64::MAX));
         let objects = self.dataset.objects();
         let mut pairs: Vec<(usize, usize)> = match self.config.views {
-            ViewChoice::Random => objects
-                .iter()
-                .enumerate()
-                .map(|(i, o)| (i, rng.random_range(0..o.views.max(1))))
-                .collect(),
+            ViewChoice::Random => {
+                let times: Vec<usize> = self
+                    .dataset
+                    .categories()
+                    .iter()
+                    .map(|c| self.config.repeat.get(&c.taxonomy_id).copied().unwrap_or(1))
+                    .collect();
+                let mut pairs = Vec::with_capacity(objects.len());
+                for (i, o) in objects.iter().enumerate() {
+                    let views = o.views.max(1);
+                    match times[o.category] {
+                        1 => pairs.push((i, rng.random_range(0..views))),
+                        t => {
+                            // Distinct views while they last: a partial shuffle of 0..views,
+                            // reshuffled for every further round of them.
+                            let mut pool: Vec<usize> = Vec::new();
+                            for _ in 0..t {
+                                if pool.is_empty() {
+                                    pool = (0..views).collect();
+                                }
+                                let k = rng.random_range(0..pool.len());
+                                pairs.push((i, pool.swap_remove(k)));
+                            }
+                        }
+                    }
+                }
+                pairs
+            }
             ViewChoice::All => objects
                 .iter()
                 .enumerate()

@@ -603,3 +603,67 @@ mod mixed_protocol {
         assert!(lo < 1.2 && hi > 2.0, "distances {lo}..{hi}");
     }
 }
+
+#[test]
+fn repeat_shows_a_category_several_times_in_distinct_views() {
+    let dir = tempfile::tempdir().unwrap();
+    write_small(dir.path());
+    let ds = Dataset::open(dir.path(), Split::Train).unwrap();
+    let base = LoaderConfig {
+        batch_size: 4,
+        seed: 5,
+        ..LoaderConfig::default()
+    };
+    let plain = Loader::new(&ds, base.clone()).unwrap();
+    let config = LoaderConfig {
+        repeat: [("mug".to_string(), 5)].into(),
+        ..base.clone()
+    };
+    let loader = Loader::new(&ds, config.clone()).unwrap();
+    for epoch in 0..4 {
+        let order = loader.order(epoch);
+        assert_eq!(order, loader.order(epoch), "deterministic");
+        // 3 bottles once, 3 mugs 5 times: 18 samples.
+        assert_eq!(order.len(), 3 + 3 * 5);
+        for (i, o) in ds.objects().iter().enumerate() {
+            let views: Vec<usize> = order.iter().filter(|p| p.0 == i).map(|p| p.1).collect();
+            if ds.category_of(i) == "mug" {
+                // 3 views: each once in the first 3 draws, and no view a third time in 5.
+                assert_eq!(views.len(), 5);
+                let mut counts = [0usize; 3];
+                views.iter().for_each(|&v| counts[v] += 1);
+                assert!(counts.iter().all(|&c| (1..=2).contains(&c)), "{counts:?}");
+            } else {
+                assert_eq!(views.len(), 1);
+                assert!(views[0] < o.views);
+            }
+        }
+    }
+    assert_eq!(loader.batches_per_epoch(), 5);
+    // Without repeat the order is what it always was (runs resume bit for bit).
+    let explicit_one = Loader::new(
+        &ds,
+        LoaderConfig {
+            repeat: [("mug".to_string(), 1)].into(),
+            ..base.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(explicit_one.order(2), plain.order(2));
+    // A category the data lacks, or a count of 0, is refused with its name.
+    for (name, times, what) in [
+        ("plate", 2, "no category \"plate\""),
+        ("mug", 0, "at least 1"),
+    ] {
+        let err = Loader::new(
+            &ds,
+            LoaderConfig {
+                repeat: [(name.to_string(), times)].into(),
+                ..base.clone()
+            },
+        )
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains(what), "{err}");
+    }
+}

@@ -1,6 +1,8 @@
 //! [`TrainConfig`]: everything a training run needs besides the data and the run folder.
 //! Serialised to `RUN_DIR/config.json` so a run can be resumed from its folder alone.
 
+use std::collections::BTreeMap;
+
 use crate::error::{Error, Result};
 use crate::model::{ModelConfig, Precision};
 use serde::{Deserialize, Serialize};
@@ -156,6 +158,11 @@ pub struct TrainConfig {
     /// averaged weights ([`super::average`]); `None` (default): the training weights.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ema: Option<f64>,
+    /// Each epoch, every training object of these categories (folder names) is seen this many
+    /// times, in distinct views while it has them ([`crate::data::LoaderConfig::repeat`]);
+    /// empty (default): every object once. Epochs grow by the extra samples.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub repeat: BTreeMap<String, usize>,
 }
 
 #[allow(clippy::trivially_copy_pass_by_ref)]
@@ -222,6 +229,7 @@ impl Default for TrainConfig {
             precision: Precision::Fp32,
             init: None,
             ema: None,
+            repeat: BTreeMap::new(),
         }
     }
 }

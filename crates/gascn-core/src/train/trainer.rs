@@ -182,6 +182,28 @@ fn trainable(vs: &nn::VarStore) -> Vec<(String, Tensor)> {
     v
 }
 
+/// The training split's loader: one random view per object (times `repeat`), shuffled and
+/// augmented.
+fn train_loader_config(c: &TrainConfig) -> LoaderConfig {
+    LoaderConfig {
+        batch_size: c.batch_size,
+        shuffle: true,
+        seed: c.seed,
+        views: ViewChoice::Random,
+        frame: FrameMode::Partial,
+        up: None,
+        augment: if c.augment {
+            Augment::TRAIN
+        } else {
+            Augment::NONE
+        },
+        partial_points: Some(c.partial_points),
+        complete_points: c.complete_points,
+        drop_last: false,
+        repeat: c.repeat.clone(),
+    }
+}
+
 fn open_splits(data: &Path) -> Result<(Dataset, Option<Dataset>)> {
     let train = Dataset::open(data, Split::Train)?;
     // A dataset without a validation split (no val/ or valid/ folder) trains without
@@ -252,6 +274,9 @@ impl Trainer {
         let model_cfg = config.model.resolve()?;
         let device = crate::device::parse_device(&config.device)?;
         let (train, val) = open_splits(&data)?;
+        // A bad loader setting (a `repeat` of a category the data lacks) fails here, before
+        // the run folder exists.
+        Loader::new(&train, train_loader_config(&config))?;
         setup_threads(&config);
         fs::create_dir_all(&run_dir).map_err(|e| Error::io(&run_dir, e))?;
         let (vs, mut model) = match &config.init {
@@ -429,23 +454,7 @@ impl Trainer {
     }
 
     fn train_loader_config(&self) -> LoaderConfig {
-        let c = &self.run.train;
-        LoaderConfig {
-            batch_size: c.batch_size,
-            shuffle: true,
-            seed: c.seed,
-            views: ViewChoice::Random,
-            frame: FrameMode::Partial,
-            up: None,
-            augment: if c.augment {
-                Augment::TRAIN
-            } else {
-                Augment::NONE
-            },
-            partial_points: Some(c.partial_points),
-            complete_points: c.complete_points,
-            drop_last: false,
-        }
+        train_loader_config(&self.run.train)
     }
 
     fn tensor(&self, flat: &[f32], b: usize, n: usize) -> Result<Tensor> {
@@ -528,6 +537,7 @@ impl Trainer {
                 partial_points: Some(c.partial_points),
                 complete_points: None,
                 drop_last: false,
+                repeat: std::collections::BTreeMap::new(),
             },
         )?;
         let limit = c.val_limit.unwrap_or(usize::MAX);

@@ -57,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
         p, w, d = r["partial"], r[raw], r[dl]
         ratio, gain = d["cd_l1_diag"] / p["cd_l1_diag"], d["f_diag"] - p["f_diag"]
         ratios[g] = (ratio, gain)
-        (met_cd.append(label) if ratio <= 0.5 else None)
-        (met_f.append(label) if gain >= 0.10 else None)
+        if ratio <= 0.5:
+            met_cd.append(label)
+        if gain >= 0.10:
+            met_f.append(label)
         prev = f"{PREVIOUS[g][0]:.2f} / {PREVIOUS[g][1]:.3f}"
         card.append(f"| {label} | {agg[g]['views']} | {pair(p)} | {prev} | {pair(w)} | **{pair(d)}** | "
                     f"{ratio:.2f} / {gain:+.3f} | {1e3 * p['cd_l1']:.2f} / {p['f_1cm']:.3f} → "

@@ -264,21 +264,16 @@ impl<'a> Loader<'a> {
                     .collect();
                 let mut pairs = Vec::with_capacity(objects.len());
                 for (i, o) in objects.iter().enumerate() {
-                    let views = o.views.max(1);
-                    match times[o.category] {
-                        1 => pairs.push((i, rng.random_range(0..views))),
-                        t => {
-                            // Distinct views while they last: a partial shuffle of 0..views,
-                            // reshuffled for every further round of them.
-                            let mut pool: Vec<usize> = Vec::new();
-                            for _ in 0..t {
-                                if pool.is_empty() {
-                                    pool = (0..views).collect();
-                                }
-                                let k = rng.random_range(0..pool.len());
-                                pairs.push((i, pool.swap_remove(k)));
-                            }
+                    // Distinct views while they last: draws without replacement from 0..views,
+                    // refilled for every further round. Seen once, an object takes exactly
+                    // the one draw it always did, so runs without `repeat` are unchanged.
+                    let mut pool: Vec<usize> = Vec::new();
+                    for _ in 0..times[o.category] {
+                        if pool.is_empty() {
+                            pool = (0..o.views.max(1)).collect();
                         }
+                        let k = rng.random_range(0..pool.len());
+                        pairs.push((i, pool.swap_remove(k)));
                     }
                 }
                 pairs

@@ -453,10 +453,6 @@ impl Trainer {
         self.device
     }
 
-    fn train_loader_config(&self) -> LoaderConfig {
-        train_loader_config(&self.run.train)
-    }
-
     fn tensor(&self, flat: &[f32], b: usize, n: usize) -> Result<Tensor> {
         Ok(Tensor::f_from_slice(flat)?
             .f_view([b as i64, n as i64, 3])?
@@ -705,7 +701,7 @@ impl Trainer {
         let eval_every = self.run.train.eval_every;
         // The loader borrows the training split; a clone keeps `self` free for the steps.
         let train = self.train.clone();
-        let loader = Loader::new(&train, self.train_loader_config())?;
+        let loader = Loader::new(&train, train_loader_config(&self.run.train))?;
         let nb = loader.batches_per_epoch();
         if nb == 0 {
             return Err(Error::invalid("data", "the training split has no samples"));

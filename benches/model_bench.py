@@ -8,7 +8,7 @@ the same inputs, threads and batch, and prints one Markdown table with the ratio
 ``scripts/bench --model``; results also go to ``bench-results/model.json``.
 
     benches/model_bench.py [--presets cpu,paper,pcn] [--precisions fp32,bf16] [--data DIR]
-                           [--steps 10] [--infer-reps 30] [--threads 2]
+                           [--steps 10] [--infer-reps 30] [--threads 2] [--baseline EXE]
 """
 from __future__ import annotations
 
@@ -47,15 +47,21 @@ def twin_run(preset: str, precision: str, a: argparse.Namespace, tmp: Path) -> d
     return json.loads(path.read_text())["summary"][0]
 
 
-def row(g: dict, t: dict) -> str:
+def row(g: dict, t: dict, before: dict | None) -> str:
     def ratio(x: float, y: float) -> str:
         return f"{x / y:.2f}×" if y else "—"
     gt, tt = g["train_samples_per_s"], t["train_samples_per_s"]
     g1, t1 = g["infer_1_ms"], t["infer_1_ms"]
     g8, t8 = g["infer_8_clouds_per_s"], t["infer_8_clouds_per_s"]
-    return (f"| {g['preset']} | {g['precision']} | {tt:.2f} | {gt:.2f} | **{ratio(gt, tt)}** | "
-            f"{t1['median']:.1f} / {t1['p90']:.1f} | {g1['median']:.1f} / {g1['p90']:.1f} | "
-            f"**{ratio(t1['median'], g1['median'])}** | {t8:.1f} | {g8:.1f} |")
+    train_before = infer_before = ""
+    if before:
+        b1 = before["infer_1_ms"]
+        train_before = f"{before['train_samples_per_s']:.2f} | "
+        infer_before = f"{b1['median']:.1f} / {b1['p90']:.1f} | "
+    return (f"| {g['preset']} | {g['precision']} | {tt:.2f} | {train_before}{gt:.2f} | "
+            f"**{ratio(gt, tt)}** | {t1['median']:.1f} / {t1['p90']:.1f} | {infer_before}"
+            f"{g1['median']:.1f} / {g1['p90']:.1f} | **{ratio(t1['median'], g1['median'])}** | "
+            f"{t8:.1f} | {g8:.1f} |")
 
 
 def main() -> int:
@@ -71,6 +77,9 @@ def main() -> int:
     ap.add_argument("--infer-reps", type=int, default=30)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--exe", type=Path, default=ROOT / "target" / "release" / "examples" / "bench_model")
+    ap.add_argument("--baseline", type=Path, metavar="EXE",
+                    help="an earlier build of examples/bench_model, timed in the same run "
+                         "(before/after columns)")
     ap.add_argument("--json", type=Path, default=ROOT / "bench-results" / "model.json")
     a = ap.parse_args()
     a.weights = dict(w.split("=", 1) for w in a.weights)
@@ -86,20 +95,24 @@ def main() -> int:
         f"{a.data or 'synthetic spheres'}; weights: "
         f"{', '.join(f'{k} {v}' for k, v in a.weights.items()) or 'initial'} (others initial).",
         "",
-        "| preset | precision | training samples/s, twin | gascn | gascn ÷ twin | one cloud ms "
-        "(median / p90), twin | gascn | twin ÷ gascn | batch-8 clouds/s, twin | gascn |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    was = "gascn before | " if a.baseline else ""
+    lines += [
+        f"| preset | precision | training samples/s, twin | {was}gascn | gascn ÷ twin | one cloud "
+        f"ms (median / p90), twin | {was}gascn | twin ÷ gascn | batch-8 clouds/s, twin | gascn |",
+        "|---|---|" + "---:|" * (10 if a.baseline else 8),
     ]
     for preset in a.presets.split(","):
         for precision in a.precisions.split(","):
             print(f"model bench: {preset} {precision} ...", file=sys.stderr, flush=True)
+            before = gascn_run(a.baseline, preset, precision, a) if a.baseline else None
             g = gascn_run(a.exe, preset, precision, a)
             t = twin_run(preset, precision, a, a.json.parent)
             if g["parameters"] != t["parameters"] or g["fine_points"] != t["fine_points"]:
                 raise SystemExit(f"model bench: {preset}: the twin is not the same network "
                                  f"({t['parameters']} vs {g['parameters']} parameters)")
-            results.append({"gascn": g, "twin": t})
-            lines.append(row(g, t))
+            results.append({"gascn": g, "twin": t} | ({"gascn_before": before} if before else {}))
+            lines.append(row(g, t, before))
     a.json.write_text(json.dumps(results, indent=2) + "\n")
     print("\n".join(lines))
     return 0

@@ -208,7 +208,8 @@ struct CompleteArgs {
     /// Batch job: redo outputs that already exist.
     #[arg(long)]
     overwrite: bool,
-    /// libtorch threads (default: libtorch's choice).
+    /// libtorch threads (default: libtorch's choice; on --resume, the run's own, or this
+    /// number from now on).
     #[arg(long)]
     threads: Option<usize>,
     /// Print a JSON summary.
@@ -362,7 +363,8 @@ struct EvalArgs {
     /// Clouds per forward pass.
     #[arg(long, default_value_t = 8)]
     batch: usize,
-    /// libtorch threads (default: libtorch's choice).
+    /// libtorch threads (default: libtorch's choice; on --resume, the run's own, or this
+    /// number from now on).
     #[arg(long)]
     threads: Option<usize>,
     /// Print the table as JSON.
@@ -423,7 +425,8 @@ struct AblationArgs {
     /// natively — AVX512-BF16 — fp32 elsewhere).
     #[arg(long, default_value = "fp32", value_parser = ["fp32", "bf16", "auto"])]
     precision: String,
-    /// libtorch threads (default: libtorch's choice).
+    /// libtorch threads (default: libtorch's choice; on --resume, the run's own, or this
+    /// number from now on).
     #[arg(long)]
     threads: Option<usize>,
     /// Print the summary as JSON (and no progress bars).
@@ -460,7 +463,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "threads", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config", "repeat"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config", "repeat"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`; the optimiser starts
     /// fresh): continue a model on new data or with a new recipe. The same network, or one
@@ -538,7 +541,8 @@ struct TrainArgs {
     /// Train without augmentation (rotation about up, ±5 % scale).
     #[arg(long)]
     no_augment: bool,
-    /// libtorch threads (default: libtorch's choice).
+    /// libtorch threads (default: libtorch's choice; on --resume, the run's own, or this
+    /// number from now on).
     #[arg(long)]
     threads: Option<usize>,
     /// Print the summary as JSON (and no progress bar).

@@ -102,6 +102,9 @@ pub(super) fn train(a: &TrainArgs) -> Result<()> {
         if let Some(e) = a.epochs {
             t.set_epochs(e)?;
         }
+        if a.threads.is_some() {
+            t.set_threads(a.threads)?;
+        }
         t
     } else {
         let (Some(data), Some(out)) = (&a.data, &a.out) else {

@@ -109,11 +109,10 @@ impl GatEncoder {
         let f_cart = self.cart.forward(xyz)?; // Eq. 6, [B, N, d_cart]
         let g_cart = masked_max(&f_cart, mask)?; // Eq. 7
         let f_bar = Tensor::f_cat(&[f_graph, f_cart], -1)?;
-        // Eq. 8 on [F̄ ‖ ḡ], ḡ = [g_graph ‖ g_cart] on every point (split first layer).
-        let fused = self
-            .fuse
-            .forward_with_globals(&f_bar, &[&g_graph, &g_cart])?;
-        masked_max(&fused, mask) // Eq. 8
+        // Eq. 8 on [F̄ ‖ ḡ], ḡ = [g_graph ‖ g_cart] on every point (split first layer), and
+        // its max-pool, whose backward only visits the rows holding a maximum.
+        self.fuse
+            .forward_max_pooled(&f_bar, &[&g_graph, &g_cart], mask)
     }
 }
 
@@ -158,8 +157,7 @@ impl PointNetEncoder {
     pub fn forward(&self, xyz: &Tensor, mask: Option<&Tensor>) -> Result<Tensor> {
         let f = self.first.forward(xyz)?;
         let g = masked_max(&f, mask)?;
-        let f2 = self.second.forward_with_globals(&f, &[&g])?;
-        masked_max(&f2, mask)
+        self.second.forward_max_pooled(&f, &[&g], mask)
     }
 }
 

@@ -1,6 +1,7 @@
 //! The point-wise shared MLP `M_θ` of PointNet (§3.1.3): Linear layers over the last
 //! dimension, the same weights for every point, LeakyReLU between layers.
 
+use super::graph::masked_max;
 use super::init::WeightInit;
 use super::precision::{self, CastWeights};
 use crate::error::Result;
@@ -131,10 +132,107 @@ impl Mlp {
     /// [`crate::Error::Shape`] when the widths do not add up to `in_dim`;
     /// [`crate::Error::Torch`] from libtorch.
     pub fn forward_with_globals(&self, x: &Tensor, globals: &[&Tensor]) -> Result<Tensor> {
-        let n = self.layers.len();
-        let Some(first) = self.layers.first() else {
+        if self.layers.is_empty() {
             return Ok(x.shallow_clone());
+        }
+        let h = self.leading_layers(x, globals, self.layers.len())?;
+        // The chain may have run in bf16; what leaves an MLP is always fp32.
+        precision::to_kind(&h, Kind::Float)
+    }
+
+    /// [`masked_max`] over the points of [`Mlp::forward_with_globals`] — the max-pool of a
+    /// PointNet encoder — with the same values and a backward that only touches the rows
+    /// holding a maximum.
+    ///
+    /// The max-pool's gradient is zero on every point that does not hold some channel's
+    /// maximum: at most `out` rows per cloud, not `N`, take part in the backward. Autograd
+    /// cannot see that and pays dense products over all `N` rows for every layer (in the
+    /// `cpu` preset's encoder, 176 → 256 → 512 on 2,048 points × 8 clouds: the widest
+    /// backward of the step). So the MLP runs on every point without autograd, to find the
+    /// values and the row of each channel's maximum, and autograd sees only the chosen rows:
+    /// the output is `values + (ŷ − detach(ŷ))`, with `ŷ[o]` channel `o` recomputed on its
+    /// own row, whose value is exactly zero and whose gradient is the max-pool's. Values and
+    /// gradients agree with the plain form up to rounding (a tie sends the gradient to one
+    /// row, where `amax` splits it); without autograd (inference) it is the plain form.
+    ///
+    /// # Shapes
+    /// `x [B, N, F]`, `globals[i] [B, G_i]`, `mask [B, N]` bool (true = valid point, at
+    /// least one per cloud) → `[B, widths.last()]`, fp32.
+    ///
+    /// # Errors
+    /// As [`Mlp::forward_with_globals`].
+    pub fn forward_max_pooled(
+        &self,
+        x: &Tensor,
+        globals: &[&Tensor],
+        mask: Option<&Tensor>,
+    ) -> Result<Tensor> {
+        let n = self.layers.len();
+        let weights = self
+            .layers
+            .iter()
+            .flat_map(|l| std::iter::once(&l.ws).chain(&l.bs));
+        let inputs = std::iter::once(x)
+            .chain(globals.iter().copied())
+            .chain(weights);
+        if n < 2 || !records_gradient(inputs)? {
+            return masked_max(&self.forward_with_globals(x, globals)?, mask);
+        }
+        let last = &self.layers[n - 1];
+        let activate = |y: Tensor| -> Result<Tensor> {
+            if self.final_activation {
+                leaky_relu(&y, self.negative_slope)
+            } else {
+                Ok(y)
+            }
         };
+        // Every point without autograd: the values, and the row of each channel's maximum.
+        // The last layer is computed transposed, `[B, out, N]`, so that the max runs along
+        // contiguous memory: libtorch's max-with-index along the middle dimension of
+        // `[8, 2048, 512]` takes 15 ms on 2 cores, along the last one 5 ms.
+        let (values, rows) = tch::no_grad(|| -> Result<(Tensor, Tensor)> {
+            let h = self.leading_layers(x, globals, n - 1)?; // [B, N, C]
+            let mut y = precision::matmul_f32(&last.ws, &h.f_transpose(1, 2)?)?; // [B, out, N]
+            if let Some(bs) = &last.bs {
+                y = y.f_add(&precision::to_kind(bs, Kind::Float)?.f_unsqueeze(-1)?)?;
+            }
+            let y = activate(y)?;
+            let y = match mask {
+                None => y,
+                Some(m) => {
+                    y.f_masked_fill(&m.f_logical_not()?.f_unsqueeze(1)?, f64::NEG_INFINITY)?
+                }
+            };
+            Ok(y.f_max_dim(-1, false)?) // [B, out] each
+        })?;
+        // Autograd sees the chosen rows only: the leading layers again on them (channel o's
+        // row in row o), then each channel's own dot product of the last layer.
+        let (b, out, f) = (values.size()[0], values.size()[1], x.size()[2]);
+        let x_chosen = x.f_gather(
+            1,
+            &rows.f_unsqueeze(-1)?.f_expand([b, out, f], false)?,
+            false,
+        )?;
+        let chosen = self.leading_layers(&x_chosen, globals, n - 1)?;
+        let chosen = precision::to_kind(&chosen, Kind::Float)?; // [B, out, C]: row of each maximum
+        let ws = precision::to_kind(&last.ws, Kind::Float)?; // [out, C]
+        let mut y = chosen.f_mul(&ws.f_unsqueeze(0)?)?.f_sum_dim_intlist(
+            [-1i64].as_slice(),
+            false,
+            None::<Kind>,
+        )?;
+        if let Some(bs) = &last.bs {
+            y = y.f_add(&precision::to_kind(bs, Kind::Float)?)?;
+        }
+        let y = activate(y)?;
+        Ok(values.f_add(&y.f_sub(&y.f_detach()?)?)?)
+    }
+
+    /// The first `count` (≥ 1) layers, each but the MLP's last followed by the activation (the
+    /// last too when `final_activation`), in the current precision's kind.
+    fn leading_layers(&self, x: &Tensor, globals: &[&Tensor], count: usize) -> Result<Tensor> {
+        let n = self.layers.len();
+        let first = &self.layers[0];
         let in_dim = first.ws.size()[1];
         let fx = x.size().last().copied().unwrap_or(0);
         let total = fx + globals.iter().map(|g| g.size()[1]).sum::<i64>();
@@ -170,7 +268,7 @@ impl Mlp {
                 None => local,
             }
         };
-        for (i, l) in self.layers.iter().enumerate() {
+        for (i, l) in self.layers.iter().enumerate().take(count) {
             if i > 0 {
                 h = precision::linear(&h, &l.ws, l.bs.as_ref())?;
             }
@@ -178,9 +276,20 @@ impl Mlp {
                 h = leaky_relu(&h, self.negative_slope)?;
             }
         }
-        // The chain may have run in bf16; what leaves an MLP is always fp32.
-        precision::to_kind(&h, Kind::Float)
+        Ok(h)
     }
+}
+
+/// Whether an operation on any of `inputs` is recorded for autograd now: an input requires
+/// a gradient and autograd is on (not inside `tch::no_grad`).
+fn records_gradient<'a>(inputs: impl IntoIterator<Item = &'a Tensor>) -> Result<bool> {
+    if !inputs.into_iter().any(Tensor::requires_grad) {
+        return Ok(false);
+    }
+    // tch does not expose libtorch's grad mode; an operation's output tells. (Not a view:
+    // a view of a tensor that requires a gradient requires one even under no_grad.)
+    let probe = Tensor::f_zeros([1], (Kind::Float, tch::Device::Cpu))?.set_requires_grad(true);
+    Ok(probe.f_mul_scalar(1.0)?.requires_grad())
 }
 
 impl CastWeights for Mlp {
@@ -270,5 +379,69 @@ mod tests {
             mlp.forward_with_globals(&x, &[&g1]).is_err(),
             "widths must add up"
         );
+    }
+
+    #[test]
+    fn max_pooled_matches_masked_max_of_the_forward() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        for final_activation in [false, true] {
+            let mlp = Mlp::new(
+                &vs.root() / u8::from(final_activation),
+                &MlpConfig::new(7 + 4, &[16, 12, 9], final_activation, 0.2),
+                WeightInit::new(6),
+            );
+            let x = test_tensor(&[3, 21, 7], 61, true)
+                .to_kind(Kind::Float)
+                .set_requires_grad(true);
+            let g = test_tensor(&[3, 4], 62, true).to_kind(Kind::Float);
+            let lengths = Tensor::from_slice(&[21i64, 13, 5]);
+            let mask = Tensor::arange(21, (Kind::Int64, Device::Cpu))
+                .unsqueeze(0)
+                .lt_tensor(&lengths.unsqueeze(1));
+            for p in [precision::Precision::Fp32, precision::Precision::Bf16] {
+                let (want, got) = p.scope(|| {
+                    (
+                        masked_max(&mlp.forward_with_globals(&x, &[&g]).unwrap(), Some(&mask))
+                            .unwrap(),
+                        mlp.forward_max_pooled(&x, &[&g], Some(&mask)).unwrap(),
+                    )
+                });
+                let tol = if p == precision::Precision::Fp32 {
+                    1e-6
+                } else {
+                    5e-2
+                };
+                assert!(got.allclose(&want, tol, tol, false), "{p}");
+                let inference = tch::no_grad(|| {
+                    p.scope(|| mlp.forward_max_pooled(&x, &[&g], Some(&mask)).unwrap())
+                });
+                assert!(inference.equal(&want), "{p}: without autograd");
+                assert!(!inference.requires_grad() && got.requires_grad());
+            }
+            // Gradients of a loss on the pooled vector, to the weights and to the input:
+            // the padded points (beyond each cloud's length) get none.
+            let grads = |y: Tensor| {
+                let mut all = vs.trainable_variables();
+                all.push(x.shallow_clone());
+                for v in &mut all {
+                    v.zero_grad();
+                }
+                (y.square().sum(Kind::Float) + y.sum(Kind::Float)).backward();
+                all.iter().map(Tensor::grad).collect::<Vec<_>>()
+            };
+            let want = grads(
+                masked_max(&mlp.forward_with_globals(&x, &[&g]).unwrap(), Some(&mask)).unwrap(),
+            );
+            let got = grads(mlp.forward_max_pooled(&x, &[&g], Some(&mask)).unwrap());
+            for (a, b) in want.iter().zip(&got) {
+                assert!(a.allclose(b, 1e-5, 1e-5, false), "{a} vs {b}");
+            }
+            let x_grad = got.last().unwrap();
+            assert_eq!(
+                x_grad.narrow(1, 5, 16).get(2).abs().max().double_value(&[]),
+                0.0
+            );
+            assert!(x_grad.abs().max().double_value(&[]) > 0.0);
+        }
     }
 }

@@ -423,6 +423,22 @@ impl Trainer {
         write_json(&self.run_dir.join(CONFIG_FILE), &self.run)
     }
 
+    /// Changes the libtorch threads the run uses from now on (a machine's setting, not the
+    /// recipe's: a run resumed on another machine, or one started at 1 thread beside another
+    /// run and continued alone) and rewrites `config.json`. `None`: libtorch's choice.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for 0 threads; [`Error::Io`] when `config.json` cannot be
+    /// written.
+    pub fn set_threads(&mut self, threads: Option<usize>) -> Result<()> {
+        if threads == Some(0) {
+            return Err(Error::invalid("threads", "must be at least 1"));
+        }
+        self.run.train.threads = threads;
+        setup_threads(&self.run.train);
+        write_json(&self.run_dir.join(CONFIG_FILE), &self.run)
+    }
+
     /// The training configuration.
     #[must_use]
     pub fn config(&self) -> &TrainConfig {

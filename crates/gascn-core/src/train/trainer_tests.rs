@@ -184,6 +184,15 @@ fn resume_reproduces_an_uninterrupted_run_bit_for_bit() {
     let mut resumed = Trainer::resume(&split).unwrap();
     assert_eq!(resumed.state().epoch, 2);
     resumed.set_epochs(3).unwrap();
+    // Threads are the machine's: changed on resume, kept in config.json for the next one.
+    // (The current count, so the tests running beside this one see no change.)
+    let threads = usize::try_from(tch::get_num_threads()).unwrap();
+    assert!(resumed.set_threads(Some(0)).is_err());
+    resumed.set_threads(Some(threads)).unwrap();
+    assert_eq!(
+        Trainer::resume(&split).unwrap().config().threads,
+        Some(threads)
+    );
     resumed.run(&mut |_| {}, &never).unwrap();
     assert_same_weights(&full, &resumed, "resumed after 2 epochs");
 

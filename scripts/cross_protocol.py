@@ -118,6 +118,14 @@ PROCEDURAL: list[tuple[str, str, int]] = [
     ("lamp", "furniture", 3),
 ]
 
+#: Procedural families that are deliberately not in the set: added to the generator after the
+#: set was fixed (session 10: utensils and plates, for the thin and flat objects completions
+#: failed on). Keeping them out keeps every number measured on this set comparable; and their
+#: test objects would come from the very generator the model then trains on, where the held-out
+#: real scissors, clamp and boxes of YCB_HELD_OUT already test those shapes. Adding them is a
+#: new set (a new hash) with the shipped model rerun beside the candidate.
+NOT_IN_SET: frozenset[str] = frozenset({"utensil", "plate"})
+
 #: --quick: one or two objects per group.
 QUICK_YCB = ["056_tennis_ball", "048_hammer", "009_gelatin_box"]
 QUICK_PROCEDURAL: list[tuple[str, str, int]] = [

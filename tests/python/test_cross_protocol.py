@@ -160,7 +160,9 @@ def test_metrics_agree_with_gascn_and_count_outliers(rng: np.random.Generator) -
 
 def test_groups_cover_every_family_and_the_held_out_objects() -> None:
     fams = {f for f, _, _ in cp.PROCEDURAL}
-    assert fams == set(gascn.shape_categories())
+    # Every family is in the set or named as left out, so a new one cannot be missed silently.
+    assert fams.isdisjoint(cp.NOT_IN_SET)
+    assert fams | cp.NOT_IN_SET == set(gascn.shape_categories())
     assert {g for _, g, _ in cp.PROCEDURAL} == set(cp.GROUPS) == {*cp.YCB_HELD_OUT.values(), "furniture"}
     assert len(cp.YCB_HELD_OUT) == 13
     assert cp.model_tags(["bundled", "a/m.safetensors", "b/m.safetensors"]) == ["bundled", "m", "m-2"]

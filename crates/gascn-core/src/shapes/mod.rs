@@ -3,7 +3,7 @@
 //!
 //! Frame and units: metres at real-world size, **z up**, the object resting on `z = 0` and
 //! centred on the z axis in x/y (its bounding-box centre). Furniture fronts face `-y`; long
-//! tools and fruit lie along x. Every part is a closed surface wound counter-clockwise seen
+//! tools, utensils and fruit lie along x. Every part is a closed surface wound counter-clockwise seen
 //! from outside (positive signed volume); parts may interpenetrate where real objects are
 //! joined (a mug handle sinks into the wall), so a mesh is a union of closed parts, not one
 //! watertight solid. Open vessels (cup, mug, bowl) have a real wall: outer wall, rim, inner
@@ -26,6 +26,8 @@
 //! | `ball` | radius (golf…basketball), round or prolate (rugby), squash, soft dents |
 //! | `fruit` | kind (apple, pear, orange, lemon, banana), size, elongation, dimples/neck/tips/bend, lobes, stem |
 //! | `tool` | kind (hammer, spatula, screwdriver), handle length/radius/bulge/flutes, head or blade or shaft sizes, tip style |
+//! | `utensil` | kind (fork, spoon, knife, scissors, spring clamp), handle and blade or bowl or tine sizes, opening angle, ring sizes, bend |
+//! | `plate` | kind (plate, deep plate, pan lid, tray, cutting board), radius or width/depth, height, foot, well, wall, knob, rim |
 //! | `table` | height, round/rect top and its size and thickness, 3/4 legs or pedestal, leg style/thickness/inset, apron, shelf |
 //! | `chair` | seat height/size/thickness, 4 (splayed) legs or swivel star base, back style (panel, slats, rails), height, tilt, arms |
 //! | `lamp` | desk or floor height, round/square base, straight or bent pole, cone/dome shade proportions, bulb |
@@ -52,6 +54,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::mesh::TriMesh;
 
+mod flatware;
 mod furniture;
 mod household;
 pub mod primitives;
@@ -135,6 +138,24 @@ pub enum Category {
     /// flat), screwdriver (handle 0.08–0.13, radius 0.011–0.018, 0 or 3–8 flutes 4–10 % deep;
     /// shaft 0.07–0.15, radius 2.5–4 mm; cone or flat tip). Handles bulge 0–20 %.
     Tool,
+    /// Utensil lying flat along x, one of five kinds: fork (flat handle 0.09–0.13 long,
+    /// 0.01–0.022 wide, 2.5–7 mm thick, narrowing to a neck; head 0.018–0.028 wide; 3–4
+    /// tines 0.028–0.045 long), spoon (the same handle; an oval bowl 0.014–0.024 in radius,
+    /// stretched 1.25–1.7× along the handle, 5–11 mm deep), knife (handle 0.085–0.12 ×
+    /// 0.014–0.022 × 6–14 mm; blade 0.08–0.15 × 0.014–0.03 × 1.5–3 mm curving to a point),
+    /// scissors (blades 0.055–0.11 long, 9–16 mm wide at the pivot, opened 0.03–0.3 rad each
+    /// side; finger rings 0.01–0.02 in radius, tube 2.5–4.5 mm, stretched up to 1.6×) or a
+    /// spring clamp (jaws 0.03–0.06, handles 0.06–0.12 opened 0.12–0.35 rad each side, levers
+    /// 0.012–0.026 wide and 8–18 mm thick, a coil spring at the pivot). Cutlery is bent with a
+    /// radius of 0.6–2 m, so both ends lift off the table.
+    Utensil,
+    /// Plate or other flat dish, one of five kinds: dinner plate or saucer (rim radius
+    /// 0.07–0.15, height 0.012–0.03), deep plate (height 0.03–0.055) — both with a foot ring
+    /// at 35–60 % of the radius, a flat well to 50–75 % and a 3–6 mm wall — pan lid (a dome
+    /// shell of radius 0.09–0.15, 0.012–0.04 high, 2.5–4 mm thick, a rim bead and a knob
+    /// 0.008–0.016 in radius, 0.012–0.03 tall), tray (0.22–0.45 × 0.14–0.32, 5–15 mm thick,
+    /// with a rim 0.012–0.03 high all round) or cutting board (the same sizes, 0.01–0.03 thick).
+    Plate,
     /// Table: height 0.45–1.05; top rectangular (width 0.6–1.8, depth 50–100 % of it, ≤ 1.0)
     /// or round (diameter 0.5–1.2, 40 %), 0.02–0.05 thick; 30 % a pedestal (column radius
     /// 0.035–0.07, disc or 4-spoke foot), else 4 legs (3 or 4 under round tops), square, round
@@ -167,7 +188,7 @@ pub enum Category {
 
 impl Category {
     /// Every category, household first.
-    pub const ALL: [Category; 15] = [
+    pub const ALL: [Category; 17] = [
         Category::Bottle,
         Category::Jar,
         Category::Can,
@@ -178,6 +199,8 @@ impl Category {
         Category::Ball,
         Category::Fruit,
         Category::Tool,
+        Category::Utensil,
+        Category::Plate,
         Category::Table,
         Category::Chair,
         Category::Lamp,
@@ -185,16 +208,16 @@ impl Category {
         Category::Cabinet,
     ];
 
-    /// The household / robotics-manipulation objects (bottle … tool).
+    /// The household / robotics-manipulation objects (bottle … plate).
     #[must_use]
     pub fn household() -> &'static [Category] {
-        &Category::ALL[..10]
+        &Category::ALL[..12]
     }
 
     /// The ShapeNet-like furniture (table, chair, lamp, sofa, cabinet).
     #[must_use]
     pub fn furniture() -> &'static [Category] {
-        &Category::ALL[10..]
+        &Category::ALL[12..]
     }
 
     /// The snake_case name, as parsed by [`FromStr`].
@@ -211,6 +234,8 @@ impl Category {
             Category::Ball => "ball",
             Category::Fruit => "fruit",
             Category::Tool => "tool",
+            Category::Utensil => "utensil",
+            Category::Plate => "plate",
             Category::Table => "table",
             Category::Chair => "chair",
             Category::Lamp => "lamp",
@@ -233,6 +258,8 @@ impl Category {
             Category::Ball => "sports ball, round or prolate",
             Category::Fruit => "apple, pear, orange, lemon or banana",
             Category::Tool => "hammer, spatula or screwdriver lying flat",
+            Category::Utensil => "fork, spoon, knife, scissors or spring clamp lying flat",
+            Category::Plate => "plate, deep plate, pan lid, tray or cutting board",
             Category::Table => "table with round or rectangular top on legs or a pedestal",
             Category::Chair => "chair with legs or swivel base, back and optional arms",
             Category::Lamp => "desk or floor lamp with base, pole and shade",
@@ -304,6 +331,8 @@ pub fn generate(category: Category, seed: u64) -> TriMesh {
         Category::Ball => household::ball(&mut rng),
         Category::Fruit => household::fruit(&mut rng),
         Category::Tool => household::tool(&mut rng),
+        Category::Utensil => flatware::utensil(&mut rng),
+        Category::Plate => flatware::dish(&mut rng),
         Category::Table => furniture::table(&mut rng),
         Category::Chair => furniture::chair(&mut rng),
         Category::Lamp => furniture::lamp(&mut rng),

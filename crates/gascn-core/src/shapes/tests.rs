@@ -98,6 +98,8 @@ fn plausible(c: Category) -> ((f32, f32), (f32, f32)) {
         Category::Ball => ((0.03, 0.26), (0.04, 0.26)),
         Category::Fruit => ((0.02, 0.16), (0.04, 0.25)),
         Category::Tool => ((0.005, 0.2), (0.15, 0.5)),
+        Category::Utensil => ((0.002, 0.045), (0.08, 0.3)),
+        Category::Plate => ((0.008, 0.1), (0.13, 0.47)),
         Category::Table => ((0.4, 1.2), (0.45, 1.85)),
         Category::Chair => ((0.7, 1.15), (0.38, 0.75)),
         Category::Lamp => ((0.25, 1.9), (0.1, 0.9)),
@@ -217,6 +219,39 @@ fn open_vessels_have_an_inside() {
     }
 }
 
+/// The thin and flat families are what they are for: far lower than they are long, with both
+/// slender (cutlery) and wide (scissors, clamps) utensils among a couple of dozen seeds.
+#[test]
+fn utensils_and_plates_are_thin_and_flat() {
+    for seed in 0..24 {
+        let [sx, sy, sz] = size(&generate(Category::Utensil, seed));
+        assert!(
+            sz < 0.25 * sx.max(sy),
+            "utensil seed {seed}: {sx} × {sy} × {sz}"
+        );
+        let [sx, sy, sz] = size(&generate(Category::Plate, seed));
+        assert!(
+            sz < 0.45 * sx.max(sy),
+            "plate seed {seed}: {sx} × {sy} × {sz}"
+        );
+    }
+    // Scissors and clamps are wide across x; cutlery is slender.
+    let aspects: Vec<f32> = (0..24)
+        .map(|seed| {
+            let [sx, sy, _] = size(&generate(Category::Utensil, seed));
+            sy / sx
+        })
+        .collect();
+    assert!(
+        aspects.iter().any(|&a| a < 0.12),
+        "no slender utensil: {aspects:?}"
+    );
+    assert!(
+        aspects.iter().any(|&a| a > 0.2),
+        "no wide utensil: {aspects:?}"
+    );
+}
+
 fn coefficient_of_variation(xs: &[f32]) -> f32 {
     let n = xs.len() as f32;
     let mean = xs.iter().sum::<f32>() / n;
@@ -256,10 +291,12 @@ fn names_parse_and_display() {
     assert!(msg.contains("spaceship") && msg.contains("bottle") && msg.contains("cabinet"));
     assert_eq!(
         Category::household().len() + Category::furniture().len(),
-        15
+        Category::ALL.len()
     );
     assert!(Category::furniture().contains(&Category::Sofa));
     assert!(Category::household().contains(&Category::Fruit));
+    assert!(Category::household().contains(&Category::Plate));
+    assert!(!Category::furniture().contains(&Category::Utensil));
 }
 
 #[test]

@@ -96,9 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     worst = max(groups, key=lambda g: ratios[g][0])
     o, op = agg["overall"]["rows"][dl], agg["overall"]["rows"]["partial"]
     summary = (f"Overall the delivered output has {ratios['overall'][0]:.2f} × the partial's CD/diag and adds "
-               f"F {ratios['overall'][1]:+.2f} at 1 % of the diagonal; {GROUPS[best]} objects do best "
-               f"({ratios[best][0]:.2f} ×, {ratios[best][1]:+.2f}), {GROUPS[worst]} least "
-               f"({ratios[worst][0]:.2f} ×, {ratios[worst][1]:+.2f}). In metres: {1e3 * o['cd_l1']:.1f} mm CD-L1 "
+               f"F {ratios['overall'][1]:+.3f} at 1 % of the diagonal; {GROUPS[best]} objects do best "
+               f"({ratios[best][0]:.2f} ×, {ratios[best][1]:+.3f}), {GROUPS[worst]} least "
+               f"({ratios[worst][0]:.2f} ×, {ratios[worst][1]:+.3f}). In metres: {1e3 * o['cd_l1']:.1f} mm CD-L1 "
                f"and F@1 cm {o['f_1cm']:.2f} against the partial's {1e3 * op['cd_l1']:.1f} mm and "
                f"{op['f_1cm']:.2f}.")
 

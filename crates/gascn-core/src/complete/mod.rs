@@ -40,9 +40,10 @@ use crate::model::checkpoint::{load_checkpoint, load_checkpoint_bytes, read_meta
 use crate::model::{Gascn, ModelConfig, Precision};
 
 /// The bundled default model: the `cpu` preset (1,024 coarse points, 16,384 fine points with
-/// a unit normal each, 2.48M parameters) trained on procedural shapes and 33 of the YCB
-/// development meshes under randomised camera protocols (`scripts/train-default`; accuracy per
-/// group and how it was trained in `MODEL_CARD.md` at the repository root).
+/// a unit normal each) with its coarse FC widened to 1,024, 1,024 (5.10M parameters), trained
+/// on procedural shapes and 33 of the YCB development meshes under randomised camera protocols
+/// (`scripts/train-default`; accuracy per group and how it was trained in `MODEL_CARD.md` at
+/// the repository root).
 pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../models/gascn-cpu-default.safetensors");
 /// The name of [`DEFAULT_MODEL`] in messages.
 pub const DEFAULT_MODEL_NAME: &str = "gascn-cpu-default";

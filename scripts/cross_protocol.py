@@ -28,6 +28,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -799,6 +800,82 @@ def run_complete(cli: Path, views: Path, out: Path, model: str, extra: Sequence[
     print(f"  completed {summary.get('completed')} views in {time.monotonic() - start:.0f} s", file=log)
 
 
+def view_camera(cli: Path, obj: dict[str, Any], index: int, view: dict[str, Any]) -> list[float]:
+    """The camera centre of one view of the set, in the mesh's frame: replayed from the view's
+    seeds (the numpy scanner's draws; `gascn-cli scan` rerun with the view's arguments, which
+    prints it), so the set itself needs no change."""
+    proto = {p.name: p for p in PROTOCOLS + QUICK_PROTOCOLS}[view["protocol"]]
+    mesh = Path(obj["mesh"]) if Path(obj["mesh"]).is_absolute() else ROOT / obj["mesh"]
+    if proto.scanner == "numpy":
+        verts, _ = read_mesh(mesh)
+        rng = rng_of(obj["name"], proto.name, index, view["attempt"])
+        k = float(rng.uniform(*proto.distance))
+        lo, hi = verts.min(0), verts.max(0)
+        diag = float(np.linalg.norm(hi - lo))
+        if proto.elevation is None:
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+        else:
+            e = math.radians(rng.uniform(*proto.elevation))
+            az = rng.uniform(0.0, 2 * math.pi)
+            direction = np.array([math.cos(e) * math.cos(az), math.cos(e) * math.sin(az), math.sin(e)])
+        if abs(k * diag - view["distance"]) > 1e-9 * view["distance"]:
+            raise RuntimeError(f"{obj['name']} view {index}: the replayed camera does not match the set")
+        return (0.5 * (lo + hi) + k * diag * direction).tolist()
+    w, h = proto.resolution
+    with tempfile.TemporaryDirectory(prefix="xproto-cam-") as tmp:
+        cmd = [str(cli), "scan", str(mesh), "-o", str(Path(tmp) / "view.npy"), "--views", "1",
+               "--noise", proto.noise, "--resolution", f"{w}x{h}", "--focal", f"{view['focal']:.6f}",
+               "--distance", f"{view['distance']:.9g}", "--seed", str(view["cli_seed"])]
+        if proto.elevation is not None:
+            cmd += ["--elevation", f"{proto.elevation[0]:g},{proto.elevation[1]:g}", "--up", "z"]
+        run = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, RAYON_NUM_THREADS="1"))
+    found = re.search(r"camera at (\S+) (\S+) (\S+)\)", run.stderr)
+    if run.returncode != 0 or not found:
+        raise RuntimeError(f"{' '.join(cmd)}: no camera in its output:\n{run.stderr}")
+    return [float(x) for x in found.groups()]
+
+
+def set_cameras(cli: Path, cache: Path, manifest: dict[str, Any], log: Any) -> dict[str, list[float]]:
+    """Every view's camera centre ({view file: [x, y, z]}), computed once into cameras.json."""
+    path = cache / "cameras.json"
+    if path.is_file():
+        known = json.loads(path.read_text())
+        if known.get("fingerprint") == manifest["fingerprint"]:
+            return known["cameras"]
+    print("cross-protocol: replaying the cameras of the set's views", file=log)
+    cams = {v["file"]: view_camera(cli, o, j, v) for o in manifest["objects"] for j, v in enumerate(o["views"])}
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"fingerprint": manifest["fingerprint"], "cameras": cams}))
+    tmp.replace(path)
+    return cams
+
+
+def run_complete_with_cameras(cli: Path, cache: Path, cams: dict[str, list[float]], out: Path, model: str,
+                              extra: Sequence[str], jobs: int, log: Any) -> None:
+    """`complete --camera` on every view, each with its own camera (one process per view,
+    `jobs` at a time, one libtorch thread each)."""
+    if out.exists():
+        shutil.rmtree(out)
+    start = time.monotonic()
+
+    def one(rel: str) -> None:
+        dst = out / Path(rel).relative_to("views")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        cmd = [str(cli), "complete", str(cache / rel), "-o", str(dst), "--threads", "1",
+               "--camera", ",".join(f"{c:.9g}" for c in cams[rel])]
+        if model != "bundled":
+            cmd += ["--model", model]
+        run = subprocess.run(cmd + list(extra), capture_output=True, text=True)
+        if run.returncode != 0:
+            raise SystemExit(f"cross-protocol: {' '.join(cmd)} failed:\n{run.stderr}")
+
+    print(f"$ gascn-cli complete VIEW -o OUT --camera X,Y,Z --threads 1 ({len(cams)} views)", file=log)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        list(pool.map(one, sorted(cams)))
+    print(f"  completed {len(cams)} views in {time.monotonic() - start:.0f} s", file=log)
+
+
 #: The reference row: another 16,384 surface samples (see build_object).
 SURFACE_ROW = "surface (16,384 other samples)"
 ROW_KEYS = ("cd_l1_diag", "f_diag", "cd_l1", "f_1cm", "outliers", "precision_diag", "recall_diag")
@@ -917,6 +994,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2, help="libtorch threads of `complete`")
     ap.add_argument("--jobs", type=int, default=2, help="objects scanned in parallel")
     ap.add_argument("--build-only", action="store_true", help="build the test set and stop")
+    ap.add_argument("--camera", action="store_true",
+                    help="also a 'camera' row per model: the delivered output given each view's camera "
+                         "centre (`complete --camera`), as a robot that knows its camera pose gets it")
     a = ap.parse_args(argv)
     log = sys.stderr
     if not a.cli.is_file():
@@ -948,6 +1028,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_complete(a.cli, cache / "views", dl, m, delivered, a.threads, log)
         comp_dirs[f"delivered {tag}"] = dl
         rows += [f"raw {tag}", f"delivered {tag}"]
+        if a.camera:
+            cams = set_cameras(a.cli, cache, manifest, log)
+            cd = out / "completions" / tag / "camera"
+            run_complete_with_cameras(a.cli, cache, cams, cd, m, delivered, a.jobs, log)
+            comp_dirs[f"camera {tag}"] = cd
+            rows.append(f"camera {tag}")
     rows.append(SURFACE_ROW)
     results = evaluate(cache, manifest, comp_dirs)
     agg = aggregate(results, rows)

@@ -5,7 +5,7 @@
 //! First the bundled default model on the bundled real scan (the YCB cup,
 //! `examples/data/065-c_cups_partial.pcd`), as `gascn-cli complete` runs it (scan kept) and
 //! raw: the merge's cost depends on where the predicted points lie, so this is the number
-//! for issue 13's latency bar; and the same cup as a dense scan (16 × its points, scan kept). Then the `cpu` (the default model's network), `paper`,
+//! for issue 13's latency bar; the cup with its camera known (free space carved); and the same cup as a dense scan (16 × its points, scan kept). Then the `cpu` (the default model's network), `paper`,
 //! `small` and `pcn` (PCN's layout at paper sizes) presets with random weights, fp32 and
 //! bf16, raw (the network's speed does not depend on its weights).
 //!
@@ -17,7 +17,10 @@ use std::collections::BTreeMap;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use gascn_core::complete::{Completer, CompleterOptions};
 use gascn_core::model::{save_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
-use gascn_core::Point3;
+use gascn_core::{Coords, Point3};
+
+/// The camera centre of `examples/data/065-c_cups_partial.pcd` (metres, the mesh's frame).
+const CUP_CAMERA: [f64; 3] = [0.068747, -0.020935, 0.013582];
 use tch::{nn::VarStore, Device};
 
 /// A scan-like input: the visible half of an ellipsoid, 3,000 points.
@@ -90,6 +93,15 @@ fn bench(c: &mut Criterion) {
         if keep_input {
             g.bench_function(format!("default dense cup single {name}"), |b| {
                 b.iter(|| comp.complete(&dense).expect("complete"));
+            });
+            // The camera that took the bundled scan (`gascn-cli scan … --seed 1` prints it):
+            // free space carved before the merge (`complete --camera`).
+            let camera = Some(CUP_CAMERA);
+            g.bench_function("default cup single camera", |b| {
+                b.iter(|| {
+                    comp.complete_seen_from(Coords::F32(&cup), camera)
+                        .expect("complete")
+                });
             });
         }
     }

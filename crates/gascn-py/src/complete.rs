@@ -246,6 +246,10 @@ impl Completer {
     /// Args:
     ///     points: float32/float64 array of shape (N, 3), N ≥ :attr:`min_points`, in any
     ///         units and frame (metres from a depth camera, say).
+    ///     camera: the camera centre that took the scan, ``(x, y, z)`` in the scan's frame and
+    ///         units (``(0, 0, 0)`` for a cloud in the camera's own frame), or ``None``. Where
+    ///         given, predicted points in space the camera saw to be empty (in front of the
+    ///         scanned surface, or where it saw only background) are replaced by the scan's.
     ///
     /// Returns:
     ///     A :class:`Completion` in the input's units and frame, and at its precision: a
@@ -255,12 +259,19 @@ impl Completer {
     /// Raises:
     ///     ShapeError: ``points`` is not an (N, 3) float array.
     ///     EmptyCloudError, NonFiniteError: no points, or a NaN/inf coordinate.
-    ///     InvalidArgumentError: fewer than :attr:`min_points` points, or all points coincide.
+    ///     InvalidArgumentError: fewer than :attr:`min_points` points, or all points coincide;
+    ///         a ``camera`` behind which scan points lie, or one given with ``keep_input=False``.
     ///     TorchError: libtorch failed.
-    fn complete(&self, py: Python<'_>, points: &Bound<'_, PyAny>) -> PyResult<Completion> {
+    #[pyo3(signature = (points, camera = None))]
+    fn complete(
+        &self,
+        py: Python<'_>,
+        points: &Bound<'_, PyAny>,
+        camera: Option<[f64; 3]>,
+    ) -> PyResult<Completion> {
         let pts = coords(points, "points")?;
         let c = py
-            .detach(|| self.inner.complete_coords(pts.coords()))
+            .detach(|| self.inner.complete_seen_from(pts.coords(), camera))
             .py()?;
         Completion::from_core(py, c)
     }

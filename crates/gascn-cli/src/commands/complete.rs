@@ -31,6 +31,7 @@ pub(super) fn complete(a: &CompleteArgs) -> Result<std::process::ExitCode> {
             return Err(gascn_core::Error::io(spec, e).into());
         }
     }
+    camera(a)?; // a malformed --camera is refused before any work
     let single = a.out_dir.is_none();
     if single {
         if a.inputs.len() != 1 || !Path::new(&a.inputs[0]).is_file() {
@@ -70,6 +71,22 @@ pub(super) fn complete(a: &CompleteArgs) -> Result<std::process::ExitCode> {
         Ok(std::process::ExitCode::SUCCESS)
     } else {
         complete_many(a, &completer)
+    }
+}
+
+/// `--camera X,Y,Z`, when given.
+fn camera(a: &CompleteArgs) -> Result<Option<[f64; 3]>> {
+    let Some(s) = &a.camera else {
+        return Ok(None);
+    };
+    let parts: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| anyhow!("--camera {s:?}: expected three numbers X,Y,Z"))?;
+    match parts.as_slice() {
+        [x, y, z] if [x, y, z].iter().all(|v| v.is_finite()) => Ok(Some([*x, *y, *z])),
+        _ => bail!("--camera {s:?}: expected three finite numbers X,Y,Z"),
     }
 }
 
@@ -149,7 +166,7 @@ fn complete_one(a: &CompleteArgs, completer: &Completer) -> Result<()> {
     let cloud = read_point_cloud(&input)?;
     let start = Instant::now();
     let done = completer
-        .complete_coords(cloud.coords())
+        .complete_seen_from(cloud.coords(), camera(a)?)
         .with_context(|| format!("completing {}", input.display()))?;
     let seconds = start.elapsed().as_secs_f64();
     let out = output_cloud(&done, a.points)?;
@@ -395,7 +412,11 @@ fn complete_many(a: &CompleteArgs, completer: &Completer) -> Result<std::process
             }
         }
         let refs: Vec<Coords<'_>> = clouds.iter().map(PointCloud::coords).collect();
-        for (job, result) in ok_jobs.iter().zip(completer.complete_batch_coords(&refs)) {
+        let cameras = vec![camera(a)?; refs.len()];
+        for (job, result) in ok_jobs
+            .iter()
+            .zip(completer.complete_batch_seen_from(&refs, &cameras))
+        {
             let outcome = result.map_err(anyhow::Error::from).and_then(|c| {
                 let cloud = output_cloud(&c, a.points)?;
                 if let Some(parent) = job.output.parent() {

@@ -254,7 +254,7 @@ pub(super) fn scan(a: &ScanArgs) -> Result<()> {
         io::write_point_cloud_as(&path, &v.cloud, format)?;
         let eye = v.pose.eye();
         eprintln!(
-            "view {i:02}: {:>6} points -> {} (camera at {:.3} {:.3} {:.3})",
+            "view {i:02}: {:>6} points -> {} (camera at {:.6} {:.6} {:.6})",
             v.cloud.len(),
             path.display(),
             eye[0],

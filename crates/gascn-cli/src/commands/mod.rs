@@ -182,6 +182,17 @@ struct CompleteArgs {
     /// which is closer to the surface on every test protocol measured.
     #[arg(long)]
     raw: bool,
+    /// The camera centre that took the scan, X,Y,Z in the scan's frame and units (0,0,0 for a
+    /// cloud in the camera's own frame; every input of a batch job): predicted points where the
+    /// camera saw empty space — in front of the scanned surface, or where it saw only
+    /// background — are replaced by the scan's points.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        conflicts_with = "raw"
+    )]
+    camera: Option<String>,
     /// Output format: ply, ply-ascii, pcd, pcd-ascii, npy, xyz (default: by -o's extension;
     /// ply for batch jobs).
     #[arg(long)]

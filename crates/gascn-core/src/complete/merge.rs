@@ -78,22 +78,35 @@ pub const SPARSE_REFILL: usize = 8;
 /// distance to its nearest predicted neighbour), or [`COVERED_DIAGONAL`] × the prediction's
 /// bounding-box diagonal when that is larger; and when the scan is sparse
 /// ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most [`SPARSE_REFILL`] predicted points per
-/// scan point, the ones nearest to it. Deterministic for a seed.
+/// scan point, the ones nearest to it. Points flagged in `carved` (free space the camera saw
+/// empty, [`super::carve::free_space`]) are dropped and refilled the same way. Deterministic
+/// for a seed.
 ///
 /// # Shapes
-/// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]` → `[N, 3]` (same N).
+/// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]`, `carved [N]` (optional) →
+/// `[N, 3]` (same N).
 ///
 /// # Errors
 /// [`Error::EmptyCloud`] / [`Error::NonFinite`] for an empty or non-finite cloud;
-/// [`Error::Shape`] when `normals` is not `[N, 3]`; [`Error::InvalidArgument`] for a radius
-/// that is not positive and finite.
+/// [`Error::Shape`] when `normals` or `carved` is not `[N, …]`; [`Error::InvalidArgument`]
+/// for a radius that is not positive and finite.
 pub fn merge_observed(
     fine: &[Point3],
     normals: Option<&[Point3]>,
     scan: &[Point3],
     radius: Option<f32>,
+    carved: Option<&[bool]>,
     seed: u64,
 ) -> Result<Merged> {
+    if let Some(c) = carved {
+        if c.len() != fine.len() {
+            return Err(Error::Shape {
+                name: "carved",
+                expected: format!("[{}]", fine.len()),
+                got: format!("[{}]", c.len()),
+            });
+        }
+    }
     if let Some(n) = normals {
         if n.len() != fine.len() {
             return Err(Error::Shape {
@@ -122,6 +135,11 @@ pub fn merge_observed(
         let sparse = median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * diagonal(fine);
         if sparse {
             keep_nearest_seen(&mut seen, fine, scan, limit)?;
+        }
+    }
+    if let Some(c) = carved {
+        for (s, &c) in seen.iter_mut().zip(c) {
+            *s |= c;
         }
     }
     let kept: Vec<usize> = (0..fine.len()).filter(|&i| !seen[i]).collect();
@@ -302,7 +320,7 @@ mod tests {
         let normals = vec![[0.0, 0.0, 1.0]; fine.len()];
         // The scan sees the left half of the square, slightly off the prediction.
         let scan: Vec<Point3> = grid(0.001).into_iter().filter(|p| p[0] < 0.5).collect();
-        let m = merge_observed(&fine, Some(&normals), &scan, None, 3).unwrap();
+        let m = merge_observed(&fine, Some(&normals), &scan, None, None, 3).unwrap();
         assert_eq!(m.points.len(), fine.len());
         assert_eq!(m.normals.as_ref().unwrap().len(), fine.len());
         // Predicted points kept are those farther than the radius (6 spacings) from the seen
@@ -321,7 +339,7 @@ mod tests {
         assert_eq!(seen.len(), scan.len());
         assert_eq!(
             m,
-            merge_observed(&fine, Some(&normals), &scan, None, 3).unwrap()
+            merge_observed(&fine, Some(&normals), &scan, None, None, 3).unwrap()
         );
     }
 
@@ -333,7 +351,7 @@ mod tests {
         let fine: Vec<Point3> = (0..=4000).map(|i| [i as f32 / 4000.0, 0.0, 0.0]).collect();
         // The scan saw the left half, 0.01 to the side: within 0.02 of x ≤ 0.5 + √(0.02² − 0.01²).
         let scan: Vec<Point3> = (0..=500).map(|i| [i as f32 / 1000.0, 0.01, 0.0]).collect();
-        let m = merge_observed(&fine, None, &scan, None, 1).unwrap();
+        let m = merge_observed(&fine, None, &scan, None, None, 1).unwrap();
         let reach = 0.5 + (0.02f32 * 0.02 - 0.01 * 0.01).sqrt();
         let want = fine.iter().filter(|p| p[0] > reach + 1e-4).count();
         assert!(m.predicted.abs_diff(want) <= 1, "{} vs {want}", m.predicted);
@@ -382,7 +400,7 @@ mod tests {
         let scan: Vec<Point3> = (0..25)
             .map(|i| [0.1 * (i % 5) as f32, 0.1 * (i / 5) as f32, 0.002])
             .collect();
-        let m = merge_observed(&fine, None, &scan, None, 2).unwrap();
+        let m = merge_observed(&fine, None, &scan, None, None, 2).unwrap();
         assert_eq!(m.points.len(), fine.len());
         assert_eq!(fine.len() - m.predicted, SPARSE_REFILL * scan.len());
         // The replaced points are the nearest: every kept predicted point near the scanned
@@ -406,14 +424,14 @@ mod tests {
         let near_kept = kept.iter().map(dist).fold(f64::MAX, f64::min);
         assert!(near_kept >= far_replaced, "{near_kept} < {far_replaced}");
         // An explicit radius takes everything within it, sparse or not.
-        let r = merge_observed(&fine, None, &scan, Some(0.07), 2).unwrap();
+        let r = merge_observed(&fine, None, &scan, Some(0.07), None, 2).unwrap();
         let within = fine.iter().filter(|p| dist(p) <= 0.07).count();
         assert_eq!(fine.len() - r.predicted, within);
         assert!(within > SPARSE_REFILL * scan.len());
         // A dense scan is never capped, even where it hands over more than SPARSE_REFILL
         // predicted points per scan point: 5 points 0.001 apart (0.07 % of the diagonal).
         let dense: Vec<Point3> = (0..5).map(|i| [0.5 + 0.001 * i as f32, 0.5, 0.0]).collect();
-        let d = merge_observed(&fine, None, &dense, None, 2).unwrap();
+        let d = merge_observed(&fine, None, &dense, None, None, 2).unwrap();
         let radius = (COVERED_SPACINGS / 39.0).max(COVERED_DIAGONAL * 2f64.sqrt());
         let covered = fine
             .iter()
@@ -427,23 +445,31 @@ mod tests {
     fn a_scan_far_from_the_prediction_changes_nothing() {
         let fine = grid(0.0);
         let scan = grid(5.0);
-        let m = merge_observed(&fine, None, &scan, None, 0).unwrap();
+        let m = merge_observed(&fine, None, &scan, None, None, 0).unwrap();
         assert_eq!(m.points, fine);
         assert_eq!(m.predicted, fine.len());
         assert!(m.normals.is_none());
+        // Carved points go the way of covered ones, even far from the scan.
+        let carved: Vec<bool> = (0..fine.len()).map(|i| i % 4 == 0).collect();
+        let c = merge_observed(&fine, None, &scan, None, Some(&carved), 0).unwrap();
+        assert_eq!(c.points.len(), fine.len());
+        assert_eq!(c.predicted, fine.len() - fine.len() / 4);
+        assert!(c.points[..c.predicted].iter().all(|p| p[2] == 0.0));
+        assert!(c.points[c.predicted..].iter().all(|p| p[2] == 5.0));
+        assert!(merge_observed(&fine, None, &scan, None, Some(&carved[1..]), 0).is_err());
     }
 
     #[test]
     fn a_small_scan_repeats_its_points_and_bad_input_is_an_error() {
         let fine = grid(0.0);
         let scan = vec![[0.5, 0.5, 0.0], [0.25, 0.25, 0.0]];
-        let m = merge_observed(&fine, None, &scan, Some(0.3), 1).unwrap();
+        let m = merge_observed(&fine, None, &scan, Some(0.3), None, 1).unwrap();
         assert_eq!(m.points.len(), fine.len());
         assert!(m.predicted < fine.len());
-        assert!(merge_observed(&fine, None, &[], None, 0).is_err());
-        assert!(merge_observed(&fine, None, &scan, Some(0.0), 0).is_err());
-        assert!(merge_observed(&fine, Some(&scan), &scan, None, 0).is_err());
+        assert!(merge_observed(&fine, None, &[], None, None, 0).is_err());
+        assert!(merge_observed(&fine, None, &scan, Some(0.0), None, 0).is_err());
+        assert!(merge_observed(&fine, Some(&scan), &scan, None, None, 0).is_err());
         let nan = vec![[f32::NAN, 0.0, 0.0]];
-        assert!(merge_observed(&fine, None, &nan, None, 0).is_err());
+        assert!(merge_observed(&fine, None, &nan, None, None, 0).is_err());
     }
 }

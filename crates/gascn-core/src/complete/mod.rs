@@ -261,7 +261,25 @@ impl Completer {
     /// # Errors
     /// As [`Completer::complete`].
     pub fn complete_coords(&self, points: Coords<'_>) -> Result<Completion> {
-        let prepared = self.prepare_cloud(points)?;
+        self.complete_seen_from(points, None)
+    }
+
+    /// [`Completer::complete_coords`] of a scan whose camera centre is known (in the scan's
+    /// frame and units: a robot's camera pose; the origin for a cloud in the camera's own
+    /// frame): predicted points in space the camera saw to be empty — in front of the
+    /// observed surface, or where it saw only background — are replaced by the scan like the
+    /// observed region ([`carve::free_space`]). `None` is [`Completer::complete_coords`].
+    ///
+    /// # Errors
+    /// As [`Completer::complete`]; [`Error::InvalidArgument`] when a camera is given without
+    /// [`CompleterOptions::keep_input`] (the raw output keeps every predicted point) or when
+    /// the scan cannot have been taken from it (points behind it).
+    pub fn complete_seen_from(
+        &self,
+        points: Coords<'_>,
+        camera: Option<Point3d>,
+    ) -> Result<Completion> {
+        let prepared = self.prepare_cloud(points, camera)?;
         let mut out = self.run(std::slice::from_ref(&prepared))?;
         Ok(out.remove(0))
     }
@@ -277,11 +295,29 @@ impl Completer {
     /// [`Completer::complete_batch`] of clouds of either precision (each result as
     /// [`Completer::complete_coords`] gives it).
     pub fn complete_batch_coords(&self, clouds: &[Coords<'_>]) -> Vec<Result<Completion>> {
+        self.complete_batch_seen_from(clouds, &[])
+    }
+
+    /// [`Completer::complete_batch_coords`] with each cloud's camera centre
+    /// ([`Completer::complete_seen_from`]): `cameras` is empty (none known) or one entry per
+    /// cloud; a wrong length fails every cloud.
+    pub fn complete_batch_seen_from(
+        &self,
+        clouds: &[Coords<'_>],
+        cameras: &[Option<Point3d>],
+    ) -> Vec<Result<Completion>> {
+        if !cameras.is_empty() && cameras.len() != clouds.len() {
+            let msg = format!("{} cameras for {} clouds", cameras.len(), clouds.len());
+            return clouds
+                .iter()
+                .map(|_| Err(Error::invalid("cameras", msg.clone())))
+                .collect();
+        }
         let mut results: Vec<Option<Result<Completion>>> =
             (0..clouds.len()).map(|_| None).collect();
         let mut ready: Vec<(usize, Prepared)> = Vec::new();
         for (i, c) in clouds.iter().enumerate() {
-            match self.prepare_cloud(*c) {
+            match self.prepare_cloud(*c, cameras.get(i).copied().flatten()) {
                 Ok(p) => ready.push((i, p)),
                 Err(e) => results[i] = Some(Err(e)),
             }
@@ -309,7 +345,19 @@ impl Completer {
     }
 
     /// Steps 1–3 of the module docs, in float64 until the cloud is in the model's frame.
-    fn prepare_cloud(&self, points: Coords<'_>) -> Result<Prepared> {
+    fn prepare_cloud(&self, points: Coords<'_>, camera: Option<Point3d>) -> Result<Prepared> {
+        if camera.is_some() && !self.options.keep_input {
+            return Err(Error::invalid(
+                "camera",
+                "carving free space replaces predicted points by the scan: it needs keep_input \
+                 (the raw output keeps every predicted point)",
+            ));
+        }
+        if let Some(c) = camera {
+            if !c.iter().all(|x| x.is_finite()) {
+                return Err(Error::invalid("camera", format!("{c:?} is not finite")));
+            }
+        }
         match points {
             Coords::F32(p) => validate(p, "points")?,
             Coords::F64(p) => validate_f64(p, "points")?,
@@ -350,8 +398,17 @@ impl Completer {
             local = resample(&local, n.max(min), &mut rng);
         }
         let observed = self.options.keep_input.then(|| (full, points.to_f64()));
+        // The camera into the model's frame in float64 (it may be far from the scan's centre).
+        let camera = camera.map(|c| {
+            let c = match &rotation {
+                None => c,
+                Some(r) => rotate(r, c),
+            };
+            [0, 1, 2].map(|d| (c[d] - norm.center[d]) / norm.scale)
+        });
         Ok(Prepared {
             observed,
+            camera,
             points: local,
             norm,
             rotation,
@@ -429,11 +486,16 @@ impl Completer {
                 Some((scan_local, scan_exact)) => {
                     // Merged in the model's frame (unit scale, so the radius rule holds for
                     // any units); observed points are then the caller's own coordinates.
+                    let carved = c
+                        .camera
+                        .map(|cam| carve::free_space(fine_local, scan_local, cam))
+                        .transpose()?;
                     let merged = merge_observed(
                         fine_local,
                         fine_normals.as_deref(),
                         scan_local,
                         None,
+                        carved.as_deref(),
                         self.options.seed,
                     )?;
                     observed = merged.source.len();
@@ -474,6 +536,8 @@ struct Prepared {
     points: Vec<Point3>,
     /// With `keep_input`: the whole scan in the model's frame, and as given (float64).
     observed: Option<(Vec<Point3>, Vec<Point3d>)>,
+    /// The camera centre in the model's frame, when known.
+    camera: Option<[f64; 3]>,
     norm: Normalization,
     rotation: Option<Rotation3<f64>>,
     input_points: usize,
@@ -545,6 +609,7 @@ fn to_points(t: &Tensor) -> Result<Vec<Point3>> {
         .collect())
 }
 
+pub mod carve;
 pub mod merge;
 pub use merge::{merge_observed, Merged};
 

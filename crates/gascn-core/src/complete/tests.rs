@@ -363,3 +363,54 @@ fn the_scan_is_kept_by_default_at_the_same_size_with_its_exact_coordinates() {
         .iter()
         .all(|p| raw_exact.contains(&p.map(f64::to_bits))));
 }
+
+/// A camera beside a ball's upper cap at the height of its equator saw empty space below the
+/// equator (the cap's silhouette is its upper half): the completion's lower half, which the
+/// network predicts without the camera, is carved and its slots go to the scan.
+#[test]
+fn a_known_camera_carves_what_it_saw_to_be_empty() {
+    let c = Completer::default_model(cpu()).unwrap();
+    let centre = [0.0, 0.0, 0.04];
+    let scan = cap(1500, 0.04, centre);
+    let camera = Some([0.3, 0.0, 0.04]);
+    let plain = c.complete_seen_from(Coords::F32(&scan), None).unwrap();
+    let seen = c.complete_seen_from(Coords::F32(&scan), camera).unwrap();
+    assert_eq!(plain, c.complete(&scan).unwrap(), "no camera: complete");
+    assert_eq!(seen.fine.len(), plain.fine.len());
+    assert!(seen.observed > plain.observed);
+    let below = |done: &Completion| {
+        let predicted = &done.fine[..done.fine.len() - done.observed];
+        predicted
+            .iter()
+            .filter(|p| p[2] < centre[2] - 0.008)
+            .count() as f64
+            / predicted.len() as f64
+    };
+    assert!(below(&plain) > 0.2, "{}", below(&plain));
+    assert!(below(&seen) < 0.05, "{}", below(&seen));
+    // The batch gives each cloud its own camera; a wrong count fails every cloud.
+    let both =
+        c.complete_batch_seen_from(&[Coords::F32(&scan), Coords::F32(&scan)], &[None, camera]);
+    let (first, second) = (both[0].as_ref().unwrap(), both[1].as_ref().unwrap());
+    assert!(below(first) > 0.2 && below(second) < 0.05);
+    assert!(second.observed > first.observed);
+    assert!(c
+        .complete_batch_seen_from(&[Coords::F32(&scan)], &[None, None])
+        .iter()
+        .all(Result::is_err));
+    // Not the camera of this scan, not finite, or with the raw output: refused.
+    let at_scan = Some([0.0, 0.0, 0.0665]);
+    for bad in [at_scan, Some([f64::NAN, 0.0, 0.0])] {
+        let err = c.complete_seen_from(Coords::F32(&scan), bad).unwrap_err();
+        assert!(err.to_string().contains("camera"), "{err}");
+    }
+    let raw = Completer::default_model(CompleterOptions {
+        keep_input: false,
+        ..cpu()
+    })
+    .unwrap();
+    let err = raw
+        .complete_seen_from(Coords::F32(&scan), camera)
+        .unwrap_err();
+    assert!(err.to_string().contains("keep_input"), "{err}");
+}

@@ -1,0 +1,304 @@
+//! Free-space carving: the predicted points a camera would have seen if they were there.
+//!
+//! A depth camera measures more than the surface it returns: every ray from the camera to a
+//! return crosses empty space, and every ray that returned nothing in the scan (the
+//! background around a segmented object) crosses empty space all the way. A completion that
+//! puts points there contradicts the measurement. Where the camera centre is known (a robot
+//! knows its camera's pose; a cloud in the camera's own frame has it at the origin),
+//! [`free_space`] finds those points exactly, up to the scan's resolution, so the merge can
+//! hand their slots to the scan ([`super::merge_observed`]'s `carved`).
+//!
+//! The scan is binned by direction seen from the camera (a pinhole image whose pixel is
+//! [`PIXEL_SPACINGS`] × the scan's median angular spacing, so a sparse scan gets coarse
+//! pixels); each pixel keeps the distance of its nearest return. A predicted point is in free
+//! space when no return lies within [`WINDOW`] pixels of its direction (it projects onto the
+//! background), or when it lies more than [`MARGIN_DIAGONAL`] × the prediction's diagonal in
+//! front of the nearest return around its direction. Points behind the camera's image plane
+//! are never carved. No camera intrinsics are needed: the image is built from the scan itself.
+//!
+//! A scan cut at a table plane has lost the returns of the object's lowest band too, so the
+//! carving removes some true points there; exempting everything below the lowest return was
+//! measured and was worse on every protocol, the table-cut one included (it keeps the
+//! prediction's spray below the object; MODEL_CARD.md).
+//!
+//! Measured on the cross-protocol set (MODEL_CARD.md, "What each part of the recipe gave").
+
+use crate::cloud::Point3;
+use crate::error::{Error, Result};
+use crate::knn;
+
+/// Pixel size of the direction image, in units of the scan's median angular spacing: above 1
+/// so a dense scan fills its own silhouette without holes between neighbouring returns.
+pub const PIXEL_SPACINGS: f64 = 1.5;
+
+/// Half-width, in pixels, of the neighbourhood a predicted point's direction is compared
+/// with: the silhouette is dilated by this many pixels (sensor dropout and grazing-angle
+/// losses at the edges leave gaps), and the nearest return within it is the depth test's
+/// reference.
+pub const WINDOW: usize = 2;
+
+/// How far in front of the nearest observed return a predicted point must lie to be carved,
+/// as a fraction of the prediction's bounding-box diagonal (sensor noise and the prediction's
+/// own blur about the observed surface are not free space).
+pub const MARGIN_DIAGONAL: f64 = 0.02;
+
+/// Which of `points` lie in space the camera at `camera` saw to be empty, given what it saw
+/// (`scan`): `true` = carved. All three in one frame and unit (e.g. the model's).
+///
+/// # Shapes
+/// `points [N, 3]`, `scan [S, 3]`, `camera [3]` → `[N]`.
+///
+/// # Errors
+/// [`Error::EmptyCloud`] / [`Error::NonFinite`] for an empty or non-finite cloud;
+/// [`Error::InvalidArgument`] when `camera` is not finite, or when scan points lie behind it
+/// or on it (the camera is not the one that made this scan).
+pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Result<Vec<bool>> {
+    crate::cloud::validate(scan, "scan")?;
+    crate::cloud::validate(points, "points")?;
+    if !camera.iter().all(|c| c.is_finite()) {
+        return Err(Error::invalid(
+            "camera",
+            format!("{camera:?} is not finite"),
+        ));
+    }
+    let sub = |p: &Point3| [0, 1, 2].map(|d| f64::from(p[d]) - camera[d]);
+    // The view axis: from the camera to the scan's centroid.
+    let mut axis = [0f64; 3];
+    for p in scan {
+        let v = sub(p);
+        for d in 0..3 {
+            axis[d] += v[d];
+        }
+    }
+    let len = norm(axis);
+    if !(len > 0.0) {
+        return Err(Error::invalid(
+            "camera",
+            "it sits at the scan's centroid: not the camera that made this scan",
+        ));
+    }
+    let forward = axis.map(|a| a / len);
+    let helper = if forward[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let right = unit(cross(forward, helper));
+    let down = cross(forward, right);
+    // (u, v) = the pinhole image coordinates at unit focal length; r = distance to the camera.
+    let project = |p: &Point3| -> Option<(f64, f64, f64)> {
+        let v = sub(p);
+        let z = dot(v, forward);
+        (z > 1e-9 * norm(v).max(f64::MIN_POSITIVE))
+            .then(|| (dot(v, right) / z, dot(v, down) / z, norm(v)))
+    };
+    let mut seen = Vec::with_capacity(scan.len());
+    for p in scan {
+        match project(p) {
+            Some(x) => seen.push(x),
+            None => {
+                return Err(Error::invalid(
+                    "camera",
+                    format!(
+                        "scan point {p:?} lies behind the camera at {camera:?}: not the camera \
+                         that made this scan"
+                    ),
+                ))
+            }
+        }
+    }
+    // The pixel: the median nearest-neighbour distance of the returns in the image plane.
+    let plane: Vec<Point3> = seen
+        .iter()
+        .map(|&(u, v, _)| [u as f32, v as f32, 0.0])
+        .collect();
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for &(u, v, _) in &seen {
+        lo = [lo[0].min(u), lo[1].min(v)];
+        hi = [hi[0].max(u), hi[1].max(v)];
+    }
+    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    if !(extent > 0.0) {
+        // Every return on one ray: no silhouette to test against.
+        return Ok(vec![false; points.len()]);
+    }
+    let spacing = median_spacing_2d(&plane)?;
+    // At most ~4,096 pixels across: a scan of exact duplicates has no spacing of its own.
+    let pixel = (PIXEL_SPACINGS * spacing).max(extent / 4096.0);
+    let pad = WINDOW as f64 + 1.0;
+    let origin = [lo[0] - pad * pixel, lo[1] - pad * pixel];
+    let width = ((hi[0] - lo[0]) / pixel + 2.0 * pad).ceil() as usize + 1;
+    let height = ((hi[1] - lo[1]) / pixel + 2.0 * pad).ceil() as usize + 1;
+    let mut nearest = vec![f64::INFINITY; width * height];
+    let cell = |u: f64, v: f64| -> Option<(usize, usize)> {
+        let (x, y) = ((u - origin[0]) / pixel, (v - origin[1]) / pixel);
+        (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64)
+            .then(|| (x as usize, y as usize))
+    };
+    for &(u, v, r) in &seen {
+        let (x, y) = cell(u, v).expect("a return lies inside the image built around the returns");
+        let i = y * width + x;
+        nearest[i] = nearest[i].min(r);
+    }
+    let margin = MARGIN_DIAGONAL * diagonal(points);
+    Ok(points
+        .iter()
+        .map(|p| {
+            let Some((u, v, r)) = project(p) else {
+                return false; // behind the image plane: the camera could not have seen it
+            };
+            let Some((x, y)) = cell(u, v) else {
+                return true; // outside the image around the scan: background
+            };
+            let mut closest = f64::INFINITY;
+            for yy in y.saturating_sub(WINDOW)..=(y + WINDOW).min(height - 1) {
+                for xx in x.saturating_sub(WINDOW)..=(x + WINDOW).min(width - 1) {
+                    closest = closest.min(nearest[yy * width + xx]);
+                }
+            }
+            // No return around its direction (background), or well in front of the nearest.
+            !closest.is_finite() || r < closest - margin
+        })
+        .collect())
+}
+
+/// The median distance from a point to its nearest other point (points in a plane, z = 0),
+/// from an evenly strided subset of at most 2,048 of them.
+fn median_spacing_2d(plane: &[Point3]) -> Result<f64> {
+    if plane.len() < 2 {
+        return Ok(0.0);
+    }
+    let stride = plane.len().div_ceil(2048);
+    let sample: Vec<Point3> = plane.iter().step_by(stride).copied().collect();
+    let nn = knn::knn_cross(&sample, plane, 2)?;
+    let mut d: Vec<f32> = (0..sample.len()).map(|i| nn.row(i).1[1].sqrt()).collect();
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable_by(mid, f32::total_cmp);
+    Ok(f64::from(*m))
+}
+
+fn diagonal(cloud: &[Point3]) -> f64 {
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in cloud {
+        for d in 0..3 {
+            lo[d] = lo[d].min(f64::from(p[d]));
+            hi[d] = hi[d].max(f64::from(p[d]));
+        }
+    }
+    norm([hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]])
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn unit(a: [f64; 3]) -> [f64; 3] {
+    let n = norm(a);
+    a.map(|x| x / n)
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// The front face (z = 0, facing the camera at z = -2) of a unit square, 50 × 50 returns.
+    fn front_face() -> Vec<Point3> {
+        (0..2500)
+            .map(|i| {
+                [
+                    (i % 50) as f32 / 49.0 - 0.5,
+                    (i / 50) as f32 / 49.0 - 0.5,
+                    0.0,
+                ]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn carves_points_in_front_of_the_surface_and_off_the_silhouette() {
+        let scan = front_face();
+        let camera = [0.0, 0.0, -2.0];
+        let points: Vec<Point3> = vec![
+            [0.0, 0.0, 0.5],  // behind the observed face: unseen, kept
+            [0.1, -0.2, 0.0], // on the face: kept
+            [0.0, 0.0, -0.5], // in front of the face: free space
+            [1.5, 0.0, 0.5],  // beside the object, where the camera saw background
+            [0.0, 0.0, -3.0], // behind the camera: it could not have seen it
+            [0.49, 0.0, 0.3], // just inside the silhouette's edge, behind: kept
+            [0.55, 0.0, 0.3], // just outside the edge, within the dilation: kept
+        ];
+        let carved = free_space(&points, &scan, camera).unwrap();
+        assert_eq!(carved, [false, false, true, true, false, false, false]);
+    }
+
+    /// The brute-force reference: the same rule with every return tested directly (its
+    /// direction within the window's angle and in front of it by the margin).
+    #[test]
+    fn agrees_with_the_rule_stated_per_point_away_from_pixel_edges() {
+        let scan = front_face();
+        let camera = [0.0, 0.0, -2.0];
+        let mut points = Vec::new();
+        let mut state = 7u64;
+        for _ in 0..400 {
+            let mut r = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 33) as f32 / (1u64 << 31) as f32) * 2.0 - 1.0
+            };
+            points.push([r(), r(), r() * 0.8]);
+        }
+        let carved = free_space(&points, &scan, camera).unwrap();
+        let margin = MARGIN_DIAGONAL * diagonal(&points);
+        for (p, &c) in points.iter().zip(&carved) {
+            // Inside the face's silhouette by more than the window: carved iff in front of the
+            // face by the margin. Far outside it: carved.
+            let (u, v) = (
+                f64::from(p[0]) / (f64::from(p[2]) + 2.0),
+                f64::from(p[1]) / (f64::from(p[2]) + 2.0),
+            );
+            let inside = u.abs() < 0.25 * 0.9 && v.abs() < 0.25 * 0.9;
+            let outside = u.abs() > 0.25 * 1.3 || v.abs() > 0.25 * 1.3;
+            let r = (f64::from(p[0]).powi(2)
+                + f64::from(p[1]).powi(2)
+                + (f64::from(p[2]) + 2.0).powi(2))
+            .sqrt();
+            if inside {
+                // The nearest return around the direction is about 2 / cos away.
+                let face = 2.0 * r / (f64::from(p[2]) + 2.0);
+                if r < face - margin - 0.05 {
+                    assert!(c, "{p:?} in front of the face");
+                } else if r > face - margin + 0.05 {
+                    assert!(!c, "{p:?} behind the face");
+                }
+            } else if outside {
+                assert!(c, "{p:?} off the silhouette");
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_a_camera_that_did_not_make_the_scan() {
+        let scan = front_face();
+        let err = free_space(&scan, &scan, [0.0, 0.0, 0.0]).unwrap_err();
+        assert!(err.to_string().contains("camera"), "{err}");
+        // A camera on the far side sees the face's back: every return is in front of the
+        // image plane, so that is allowed; one inside the face's plane is not.
+        assert!(free_space(&scan, &scan, [0.0, 0.0, 2.0]).is_ok());
+        assert!(free_space(&scan, &scan, [f64::NAN, 0.0, 0.0]).is_err());
+        assert!(free_space(&[], &scan, [0.0, 0.0, -2.0]).is_err());
+    }
+}

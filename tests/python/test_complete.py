@@ -275,3 +275,21 @@ def test_float64_far_from_the_origin_keeps_full_precision(
     a, b = completer.complete_batch([partial, partial.astype(np.float64) + shift])
     assert a.fine.dtype == np.float32 and b.fine.dtype == np.float64
     np.testing.assert_allclose(b.fine - shift, here.fine, rtol=0, atol=1e-5)
+
+
+def test_a_known_camera_carves_free_space(mug: gascn.Mesh) -> None:
+    (view,) = gascn.scan(mug, views=1, noise="off", seed=1)
+    eye = view.camera_to_object[:3, 3]
+    c = gascn.Completer(device="cpu")
+    plain, seen = c.complete(view.points), c.complete(view.points, camera=tuple(eye))
+    assert seen.fine.shape == plain.fine.shape
+    scan = {tuple(p) for p in view.points.tolist()}
+    kept = [sum(tuple(p) in scan for p in out.fine.tolist()) for out in (plain, seen)]
+    assert kept[1] >= kept[0], kept  # carved slots go to the scan
+    # A camera that did not take this scan, or one with the raw output, is refused.
+    with pytest.raises(gascn.InvalidArgumentError, match="camera"):
+        c.complete(view.points, camera=tuple(view.points.mean(axis=0)))
+    with pytest.raises(gascn.InvalidArgumentError, match="keep_input"):
+        gascn.Completer(device="cpu", keep_input=False).complete(view.points, camera=tuple(eye))
+    with pytest.raises((TypeError, ValueError)):
+        c.complete(view.points, camera=(1.0, 2.0))

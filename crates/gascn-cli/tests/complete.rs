@@ -479,3 +479,60 @@ fn by_default_the_scan_is_kept_in_an_output_of_the_same_size_and_raw_is_the_netw
         kept.len()
     );
 }
+
+/// `--camera`: the camera that took the example scan (`gascn-cli scan … --seed 1` prints it)
+/// carves free space, so more of the output is the scan's; a malformed camera, or one with
+/// `--raw`, is refused before any work.
+#[test]
+fn a_known_camera_hands_more_of_the_output_to_the_scan() {
+    let tmp = tempfile::tempdir().unwrap();
+    let input = example();
+    let partial = read_point_cloud(&input).unwrap();
+    let scan: std::collections::HashSet<[u32; 3]> =
+        partial.points.iter().map(|p| p.map(f32::to_bits)).collect();
+    let mut from_scan = Vec::new();
+    for camera in [None, Some("0.176049,0.082320,0.049011")] {
+        let out = tmp.path().join("out.ply");
+        let mut args = vec![
+            "complete",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--device",
+            "cpu",
+        ];
+        if let Some(c) = camera {
+            args.extend(["--camera", c]);
+        }
+        ok_text(&cli(&args));
+        let done = read_point_cloud(&out).unwrap();
+        assert_eq!(done.len(), 16384);
+        from_scan.push(
+            done.points
+                .iter()
+                .filter(|p| scan.contains(&p.map(f32::to_bits)))
+                .count(),
+        );
+    }
+    assert!(from_scan[1] > from_scan[0], "{from_scan:?}");
+    let out = tmp.path().join("never.ply");
+    for (bad, code, says) in [
+        (vec!["--camera", "1,2"], 1, "--camera"),
+        (vec!["--camera", "0,0,nan"], 1, "--camera"),
+        (vec!["--camera", "0,0,1", "--raw"], 2, "--raw"),
+        // Inside the bottle: scan points lie behind it.
+        (vec!["--camera", "0,0,0.1"], 1, "camera"),
+    ] {
+        let mut args = vec![
+            "complete",
+            input.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend(bad.iter().copied());
+        let r = cli(&args);
+        assert_eq!(r.status.code(), Some(code), "{bad:?}");
+        assert!(String::from_utf8_lossy(&r.stderr).contains(says), "{bad:?}");
+        assert!(!out.exists(), "{bad:?}: no output");
+    }
+}

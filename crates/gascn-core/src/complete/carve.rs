@@ -92,20 +92,18 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         (z > 1e-9 * norm(v).max(f64::MIN_POSITIVE))
             .then(|| (dot(v, right) / z, dot(v, down) / z, norm(v)))
     };
-    let mut seen = Vec::with_capacity(scan.len());
-    for p in scan {
-        match project(p) {
-            Some(x) => seen.push(x),
-            None => {
-                return Err(Error::invalid(
-                    "camera",
-                    format!(
-                        "scan point {p:?} lies behind the camera at {camera:?}: not the camera \
-                         that made this scan"
-                    ),
-                ))
-            }
-        }
+    let seen: Vec<(f64, f64, f64)> = scan.iter().filter_map(project).collect();
+    if seen.len() < scan.len() {
+        // No coordinates in the message: the caller's frame may not be the user's.
+        return Err(Error::invalid(
+            "camera",
+            format!(
+                "{} of the scan's {} points lie behind the camera or level with it: not the \
+                 camera that made this scan (give its centre in the scan's frame and units)",
+                scan.len() - seen.len(),
+                scan.len()
+            ),
+        ));
     }
     // The pixel: the median nearest-neighbour distance of the returns in the image plane.
     let plane: Vec<Point3> = seen

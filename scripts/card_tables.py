@@ -5,7 +5,8 @@
 
 `scripts/cross-protocol` writes results.json; this fills the `<!-- gen:NAME -->` blocks
 card-table and bar (MODEL_CARD.md) and zoo-table and zoosummary (README.md) so that the two
-documents quote the same run, digit for digit. The previous default's row is a constant: it was
+documents quote the same run, digit for digit. A run with `--camera` adds the delivered output
+with each view's camera known (`complete --camera`) as a column and a line of the bar. The previous default's row is a constant: it was
 measured once (session 1) on the same set with the same command and that model is retired.
 """
 from __future__ import annotations
@@ -47,11 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tag", default="bundled", help="the model's tag in results.json (default: bundled)")
     a = ap.parse_args(argv)
     blob = json.loads(a.results.read_text())
-    agg, raw, dl = blob["aggregate"], f"raw {a.tag}", f"delivered {a.tag}"
+    agg, raw, dl, cam = blob["aggregate"], f"raw {a.tag}", f"delivered {a.tag}", f"camera {a.tag}"
     if dl not in blob["rows"]:
         raise SystemExit(f"card_tables: {a.results} has no row {dl!r} (rows: {blob['rows']})")
+    with_camera = cam in blob["rows"]
 
-    card, zoo, ratios, met_cd, met_f = [], [], {}, [], []
+    card, zoo, ratios, met_cd, met_f, cam_cd, cam_f = [], [], {}, [], [], [], []
     for g, label in GROUPS.items():
         r = agg[g]["rows"]
         p, w, d = r["partial"], r[raw], r[dl]
@@ -61,23 +63,34 @@ def main(argv: list[str] | None = None) -> int:
             met_cd.append(label)
         if gain >= 0.10:
             met_f.append(label)
+        camera = ""
+        if with_camera:
+            c = r[cam]
+            c_ratio, c_gain = c["cd_l1_diag"] / p["cd_l1_diag"], c["f_diag"] - p["f_diag"]
+            if c_ratio <= 0.5:
+                cam_cd.append(label)
+            if c_gain >= 0.10:
+                cam_f.append(label)
+            camera = f" {pair(c)} | {c_ratio:.2f} / {c_gain:+.3f} |"
         prev = f"{PREVIOUS[g][0]:.2f} / {PREVIOUS[g][1]:.3f}"
         card.append(f"| {label} | {agg[g]['views']} | {pair(p)} | {prev} | {pair(w)} | **{pair(d)}** | "
                     f"{ratio:.2f} / {gain:+.3f} | {1e3 * p['cd_l1']:.2f} / {p['f_1cm']:.3f} → "
-                    f"{1e3 * d['cd_l1']:.2f} / {d['f_1cm']:.3f} | {100 * d['outliers']:.2f} % |")
+                    f"{1e3 * d['cd_l1']:.2f} / {d['f_1cm']:.3f} | {100 * d['outliers']:.2f} % |{camera}")
         zoo.append(f"| {label} | {agg[g]['views']} | {pair(p)} | {pair(w)} | **{pair(d)}** | "
-                   f"{ratio:.2f} / {gain:+.3f} | {prev} |")
+                   f"{ratio:.2f} / {gain:+.3f} | {prev} |{camera}")
 
     def by(part: str) -> str:
         return "; ".join(f"{k} {pair(v['rows'][dl])} (partial {pair(v['rows']['partial'])})"
                          for k, v in agg[part].items())
 
     s = blob["set"]
+    cam_head = " camera known (`--camera`) | its ÷ / − partial |" if with_camera else ""
+    cam_rule = "---:|---:|" if with_camera else ""
     card_body = "\n".join([
         "",
         "| group | views | partial | previous default, delivered | raw | delivered | delivered ÷ partial (CD) / "
-        "− partial (F) | mm / F@1 cm: partial → delivered | delivered points > 15 % diag |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "− partial (F) | mm / F@1 cm: partial → delivered | delivered points > 15 % diag |" + cam_head,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|" + cam_rule,
         *card, "",
         f"By protocol, delivered: {by('protocols')}.", "",
         f"By source, delivered: {by('sources')}.", "",
@@ -85,12 +98,15 @@ def main(argv: list[str] | None = None) -> int:
         ""])
     zoo_body = "\n".join(["",
                           "| group | views | partial | `gascn-cpu-default` raw | **delivered** | delivered ÷ partial "
-                          "(CD) / − partial (F) | previous default (`small`), delivered |",
-                          "|---|---:|---:|---:|---:|---:|---:|", *zoo, ""])
+                          "(CD) / − partial (F) | previous default (`small`), delivered |" + cam_head,
+                          "|---|---:|---:|---:|---:|---:|---:|" + cam_rule, *zoo, ""])
 
     def listing(xs: list[str]) -> str:
         return ", ".join(xs) if xs else "none"
     bar = f"Met: the CD half for {listing(met_cd)}; the F half for {listing(met_f)}."
+    if with_camera:
+        bar += (f" With the camera known (`complete --camera`): the CD half for {listing(cam_cd)}; "
+                f"the F half for {listing(cam_f)}.")
     groups = [g for g in GROUPS if g != "overall"]
     best = min(groups, key=lambda g: ratios[g][0])
     worst = max(groups, key=lambda g: ratios[g][0])

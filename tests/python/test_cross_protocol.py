@@ -181,7 +181,7 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("xproto")
-    run = _run("--out", str(out), "--cache", str(out / "set"), "--delivered-args", "--points 1024")
+    run = _run("--out", str(out), "--cache", str(out / "set"), "--delivered-args", "--points 1024", "--camera")
     assert run.returncode == 0, run.stderr
     assert "building the test set" in run.stderr
     assert run.stdout.startswith("## Cross-protocol test set (quick:")
@@ -196,13 +196,13 @@ def test_quick_report_has_a_table_per_group(quick: Path) -> None:
     assert md.count(cp.HEADER) == 5
     for block in md.split("### ")[1:6]:
         rows = [line.split(" | ")[0].lstrip("| ") for line in block.splitlines() if line.startswith("| ") and "---" not in line]
-        assert rows[1:] == ["partial", "raw bundled", "delivered bundled", cp.SURFACE_ROW]
+        assert rows[1:] == ["partial", "raw bundled", "delivered bundled", "camera bundled", cp.SURFACE_ROW]
     assert "### by protocol" in md and "| table-160 | gascn |" in md and "| indep-160 | numpy |" in md
 
 
 def test_quick_partial_rows_are_sane(quick: Path) -> None:
     res = json.loads((quick / "results.json").read_text())
-    assert res["rows"] == ["partial", "raw bundled", "delivered bundled", cp.SURFACE_ROW]
+    assert res["rows"] == ["partial", "raw bundled", "delivered bundled", "camera bundled", cp.SURFACE_ROW]
     assert res["set"]["views"] == len(res["views"]) == 2 * res["set"]["objects"]
     for g in ["overall", *cp.GROUPS]:
         a = res["aggregate"][g]["rows"]["partial"]
@@ -220,7 +220,25 @@ def test_quick_partial_rows_are_sane(quick: Path) -> None:
             assert p["precision_diag"] > ideal - 0.03, v["object"]
         raw, dl = v["scores"]["raw bundled"], v["scores"]["delivered bundled"]
         assert dl["points"] == 1024 and raw["points"] > 1024  # --delivered-args reached `complete`
+        assert v["scores"]["camera bundled"]["points"] == 1024  # and `complete --camera`
         assert 0.0 <= raw["outliers"] <= 1.0 and raw["cd_l1_diag"] > 0
+
+
+def test_quick_cameras_are_the_views_own(quick: Path) -> None:
+    """Both scanners orbit the mesh's bounding-box centre at the view's distance, and every
+    point of a view lies in front of its camera, looking at that centre."""
+    manifest = json.loads((quick / "set" / "manifest.json").read_text())
+    cams = json.loads((quick / "set" / "cameras.json").read_text())
+    assert cams["fingerprint"] == manifest["fingerprint"]
+    for o in manifest["objects"]:
+        mesh = Path(o["mesh"]) if Path(o["mesh"]).is_absolute() else cp.ROOT / o["mesh"]
+        verts, _ = cp.read_mesh(mesh)
+        centre = 0.5 * (verts.min(0) + verts.max(0))
+        for v in o["views"]:
+            eye = np.array(cams["cameras"][v["file"]])
+            assert abs(np.linalg.norm(eye - centre) - v["distance"]) < 1e-5 * v["distance"] + 2e-6, v["file"]
+            pts = np.load(quick / "set" / v["file"])
+            assert np.all((pts - eye) @ (centre - eye) > 0), v["file"]
 
 
 def test_quick_set_is_deterministic_and_cached(quick: Path, tmp_path: Path) -> None:

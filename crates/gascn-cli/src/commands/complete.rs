@@ -76,18 +76,10 @@ pub(super) fn complete(a: &CompleteArgs) -> Result<std::process::ExitCode> {
 
 /// `--camera X,Y,Z`, when given.
 fn camera(a: &CompleteArgs) -> Result<Option<[f64; 3]>> {
-    let Some(s) = &a.camera else {
-        return Ok(None);
-    };
-    let parts: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| anyhow!("--camera {s:?}: expected three numbers X,Y,Z"))?;
-    match parts.as_slice() {
-        [x, y, z] if [x, y, z].iter().all(|v| v.is_finite()) => Ok(Some([*x, *y, *z])),
-        _ => bail!("--camera {s:?}: expected three finite numbers X,Y,Z"),
-    }
+    a.camera
+        .as_deref()
+        .map(|s| three_numbers("--camera", s, "three finite numbers X,Y,Z"))
+        .transpose()
 }
 
 fn parse_up(s: &str) -> Result<[f32; 3]> {
@@ -100,17 +92,23 @@ fn parse_up(s: &str) -> Result<[f32; 3]> {
         "-z" => Some([0.0, 0.0, -1.0]),
         _ => None,
     };
-    if let Some(v) = named {
-        return Ok(v);
+    match named {
+        Some(v) => Ok(v),
+        None => {
+            Ok(three_numbers("--up", s, "x, y, z, -y … or three numbers X,Y,Z")?.map(|v| v as f32))
+        }
     }
-    let parts: Vec<f32> = s
+}
+
+/// `X,Y,Z` as three finite numbers; the error names the flag and what it expects.
+fn three_numbers(flag: &str, s: &str, expected: &str) -> Result<[f64; 3]> {
+    let parts: Option<Vec<f64>> = s
         .split(',')
-        .map(|p| p.trim().parse::<f32>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| anyhow!("--up {s:?}: expected x, y, z, -y … or three numbers X,Y,Z"))?;
-    match parts.as_slice() {
-        [x, y, z] => Ok([*x, *y, *z]),
-        _ => bail!("--up {s:?}: expected three numbers X,Y,Z"),
+        .map(|p| p.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect();
+    match parts.as_deref() {
+        Some(&[x, y, z]) => Ok([x, y, z]),
+        _ => bail!("{flag} {s:?}: expected {expected}"),
     }
 }
 

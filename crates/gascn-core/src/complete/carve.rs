@@ -23,9 +23,9 @@
 //!
 //! Measured on the cross-protocol set (MODEL_CARD.md, "What each part of the recipe gave").
 
+use super::merge::{diagonal, median_spacing};
 use crate::cloud::Point3;
 use crate::error::{Error, Result};
-use crate::knn;
 
 /// Pixel size of the direction image, in units of the scan's median angular spacing: above 1
 /// so a dense scan fills its own silhouette without holes between neighbouring returns.
@@ -120,7 +120,7 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         // Every return on one ray: no silhouette to test against.
         return Ok(vec![false; points.len()]);
     }
-    let spacing = median_spacing_2d(&plane)?;
+    let spacing = median_spacing(&plane)?;
     // At most ~4,096 pixels across: a scan of exact duplicates has no spacing of its own.
     let pixel = (PIXEL_SPACINGS * spacing).max(extent / 4096.0);
     let pad = WINDOW as f64 + 1.0;
@@ -158,32 +158,6 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
             !closest.is_finite() || r < closest - margin
         })
         .collect())
-}
-
-/// The median distance from a point to its nearest other point (points in a plane, z = 0),
-/// from an evenly strided subset of at most 2,048 of them.
-fn median_spacing_2d(plane: &[Point3]) -> Result<f64> {
-    if plane.len() < 2 {
-        return Ok(0.0);
-    }
-    let stride = plane.len().div_ceil(2048);
-    let sample: Vec<Point3> = plane.iter().step_by(stride).copied().collect();
-    let nn = knn::knn_cross(&sample, plane, 2)?;
-    let mut d: Vec<f32> = (0..sample.len()).map(|i| nn.row(i).1[1].sqrt()).collect();
-    let mid = d.len() / 2;
-    let (_, m, _) = d.select_nth_unstable_by(mid, f32::total_cmp);
-    Ok(f64::from(*m))
-}
-
-fn diagonal(cloud: &[Point3]) -> f64 {
-    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
-    for p in cloud {
-        for d in 0..3 {
-            lo[d] = lo[d].min(f64::from(p[d]));
-            hi[d] = hi[d].max(f64::from(p[d]));
-        }
-    }
-    norm([hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]])
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -199,7 +199,7 @@ fn bounds(cloud: &[Point3]) -> ([f64; 3], [f64; 3]) {
 }
 
 /// The length of `cloud`'s axis-aligned bounding-box diagonal (0 for an empty cloud).
-fn diagonal(cloud: &[Point3]) -> f64 {
+pub(super) fn diagonal(cloud: &[Point3]) -> f64 {
     if cloud.is_empty() {
         return 0.0;
     }
@@ -288,7 +288,7 @@ const SPACING_SAMPLES: usize = 2048;
 /// cloud). The exact median over 16,384 points cost 6 ms of a 23 ms completion; on the
 /// validation split the estimate changes no score by more than 0.02 (CD-L1/diag ×1e3) / 0.001
 /// (F@1 % diag).
-fn median_spacing(cloud: &[Point3]) -> Result<f64> {
+pub(super) fn median_spacing(cloud: &[Point3]) -> Result<f64> {
     if cloud.len() < 2 {
         return Ok(f64::MIN_POSITIVE);
     }

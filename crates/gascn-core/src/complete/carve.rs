@@ -71,7 +71,7 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         }
     }
     let len = norm(axis);
-    if !(len > 0.0) {
+    if len <= f64::MIN_POSITIVE {
         return Err(Error::invalid(
             "camera",
             "it sits at the scan's centroid: not the camera that made this scan",
@@ -116,13 +116,14 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         hi = [hi[0].max(u), hi[1].max(v)];
     }
     let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    if !(extent > 0.0) {
+    if extent <= 0.0 {
         // Every return on one ray: no silhouette to test against.
         return Ok(vec![false; points.len()]);
     }
     let spacing = median_spacing(&plane)?;
-    // At most ~4,096 pixels across: a scan of exact duplicates has no spacing of its own.
-    let pixel = (PIXEL_SPACINGS * spacing).max(extent / 4096.0);
+    // At most ~1,024 pixels across (8 MB): a scan of exact duplicates has no spacing of its
+    // own, and a camera's own image is rarely finer than that around one object.
+    let pixel = (PIXEL_SPACINGS * spacing).max(extent / 1024.0);
     let pad = WINDOW as f64 + 1.0;
     let origin = [lo[0] - pad * pixel, lo[1] - pad * pixel];
     let width = ((hi[0] - lo[0]) / pixel + 2.0 * pad).ceil() as usize + 1;
@@ -130,8 +131,8 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
     let mut nearest = vec![f64::INFINITY; width * height];
     let cell = |u: f64, v: f64| -> Option<(usize, usize)> {
         let (x, y) = ((u - origin[0]) / pixel, (v - origin[1]) / pixel);
-        (x >= 0.0 && y >= 0.0 && x < width as f64 && y < height as f64)
-            .then(|| (x as usize, y as usize))
+        ((0.0..width as f64).contains(&x) && (0.0..height as f64).contains(&y))
+            .then_some((x as usize, y as usize))
     };
     for &(u, v, r) in &seen {
         let (x, y) = cell(u, v).expect("a return lies inside the image built around the returns");

@@ -24,6 +24,29 @@ fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/data/006_mustard_bottle_partial.pcd")
 }
 
+/// `complete INPUT -o OUT EXTRA...`: the command line, for a test to run or expect to fail.
+fn complete_args<'a>(input: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "complete",
+        input.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    args
+}
+
+/// How many of `cloud`'s points are, bit for bit, points of `scan`.
+fn points_from(scan: &PointCloud, cloud: &PointCloud) -> usize {
+    let given: std::collections::HashSet<[u32; 3]> =
+        scan.points.iter().map(|p| p.map(f32::to_bits)).collect();
+    cloud
+        .points
+        .iter()
+        .filter(|p| given.contains(&p.map(f32::to_bits)))
+        .count()
+}
+
 /// A visible cap of a ball: what a camera sees.
 fn cap(n: usize, r: f32, c: Point3) -> Vec<Point3> {
     (0..n)
@@ -445,14 +468,7 @@ fn by_default_the_scan_is_kept_in_an_output_of_the_same_size_and_raw_is_the_netw
     let raw = tmp.path().join("raw.ply");
     let kept = tmp.path().join("kept.ply");
     for (out, extra) in [(&raw, Some("--raw")), (&kept, None)] {
-        let mut args = vec![
-            "complete",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--device",
-            "cpu",
-        ];
+        let mut args = complete_args(&input, out, &["--device", "cpu"]);
         args.extend(extra);
         ok_text(&cli(&args));
     }
@@ -463,14 +479,7 @@ fn by_default_the_scan_is_kept_in_an_output_of_the_same_size_and_raw_is_the_netw
     );
     assert_eq!(raw.len(), kept.len());
     assert!(kept.normals.as_ref().is_some_and(|n| n.len() == kept.len()));
-    let scan: std::collections::HashSet<[u32; 3]> =
-        partial.points.iter().map(|p| p.map(f32::to_bits)).collect();
-    let from_scan = |c: &PointCloud| {
-        c.points
-            .iter()
-            .filter(|p| scan.contains(&p.map(f32::to_bits)))
-            .count()
-    };
+    let from_scan = |c: &PointCloud| points_from(&partial, c);
     assert_eq!(from_scan(&raw), 0, "the raw output is the network's own");
     assert!(
         from_scan(&kept) > kept.len() / 10,
@@ -488,31 +497,17 @@ fn a_known_camera_hands_more_of_the_output_to_the_scan() {
     let tmp = tempfile::tempdir().unwrap();
     let input = example();
     let partial = read_point_cloud(&input).unwrap();
-    let scan: std::collections::HashSet<[u32; 3]> =
-        partial.points.iter().map(|p| p.map(f32::to_bits)).collect();
     let mut from_scan = Vec::new();
     for camera in [None, Some("0.176049,0.082320,0.049011")] {
         let out = tmp.path().join("out.ply");
-        let mut args = vec![
-            "complete",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--device",
-            "cpu",
-        ];
+        let mut args = complete_args(&input, &out, &["--device", "cpu"]);
         if let Some(c) = camera {
             args.extend(["--camera", c]);
         }
         ok_text(&cli(&args));
         let done = read_point_cloud(&out).unwrap();
         assert_eq!(done.len(), 16384);
-        from_scan.push(
-            done.points
-                .iter()
-                .filter(|p| scan.contains(&p.map(f32::to_bits)))
-                .count(),
-        );
+        from_scan.push(points_from(&partial, &done));
     }
     assert!(from_scan[1] > from_scan[0], "{from_scan:?}");
     let out = tmp.path().join("never.ply");
@@ -523,14 +518,7 @@ fn a_known_camera_hands_more_of_the_output_to_the_scan() {
         // Inside the bottle: scan points lie behind it.
         (vec!["--camera", "0,0,0.1"], 1, "camera"),
     ] {
-        let mut args = vec![
-            "complete",
-            input.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ];
-        args.extend(bad.iter().copied());
-        let r = cli(&args);
+        let r = cli(&complete_args(&input, &out, &bad));
         assert_eq!(r.status.code(), Some(code), "{bad:?}");
         assert!(String::from_utf8_lossy(&r.stderr).contains(says), "{bad:?}");
         assert!(!out.exists(), "{bad:?}: no output");

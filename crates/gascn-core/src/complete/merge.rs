@@ -462,7 +462,7 @@ mod tests {
         // other terms: 3 spacings 0.077, 1.5 % of √2 0.021), reaching 0.104 (4.05 spacings)
         // across: columns 0..=23 go.
         let scan: Vec<Point3> = grid(0.06).into_iter().filter(|p| p[0] < 0.5).collect();
-        assert!(FIT_SPREAD * 0.06 > COVERED_SPACINGS / 39.0);
+        const { assert!(FIT_SPREAD * 0.06 > COVERED_SPACINGS / 39.0) };
         let m = merge_observed(&fine, None, &scan, None, None, 0).unwrap();
         let r = FIT_SPREAD * 0.06;
         let reach = (r * r - 0.06 * 0.06).sqrt();

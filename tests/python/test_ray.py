@@ -127,9 +127,14 @@ def test_completer_class_is_the_gascn_completer(scans: Path) -> None:
     out = gr.Completer(device="cpu")(batch)
     assert list(out) == ["path", "fine", "normals", "coarse", "float64", "error"]
     assert list(out["float64"]) == [False, False, True]  # tiny.xyz holds float64 text
+    # The same call as the actor's (one batch of the three): the merge's band is a threshold,
+    # so a batch and single clouds, whose forward passes differ by rounding, may hand a point
+    # or two at its edge to the scan differently.
     single = gascn.Completer(device="cpu")
+    wants = single.complete_batch(clouds, errors="return")
     for i in range(2):
-        want = single.complete(clouds[i])
+        want = wants[i]
+        assert isinstance(want, gascn.Completion)
         assert out["error"][i] == "" and want.normals is not None
         np.testing.assert_allclose(out["fine"][i], want.fine, atol=1e-5)
         np.testing.assert_allclose(out["normals"][i], want.normals, atol=1e-5)

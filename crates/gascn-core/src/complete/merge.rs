@@ -335,26 +335,31 @@ fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec
 /// search over the 16,384 predicted points builds its grid anew, ~2.5 ms of a completion.
 fn spacing_and_misfit(fine: &[Point3], scan: &[Point3]) -> Result<(f64, f64)> {
     crate::cloud::validate(scan, "scan")?;
+    let seen = strided(scan);
     if fine.len() < 2 {
-        let nn = knn::nearest(scan, fine)?;
-        let mut d = nn.distances;
+        let mut d = knn::nearest(&seen, fine)?.distances;
         return Ok((f64::MIN_POSITIVE, quantile(&mut d, FIT_QUANTILE)));
     }
-    let own = strided(fine);
-    let seen = strided(scan);
-    let query: Vec<Point3> = own.iter().chain(&seen).copied().collect();
-    // k = 2: the first neighbour of a sampled predicted point is itself (or an exact
-    // duplicate); a scan point's nearest predicted point is its first.
-    let nn = knn::knn_cross(&query, fine, 2)?;
-    let mut spacing: Vec<f64> = (0..own.len())
-        .map(|i| f64::from(nn.row(i).1[1].sqrt()))
-        .collect();
-    let mut misfit: Vec<f64> = (own.len()..query.len())
-        .map(|i| f64::from(nn.row(i).1[0].sqrt()))
-        .collect();
+    let (mut spacing, mut misfit) = sampled_distances(fine, &seen)?;
     Ok((
         quantile(&mut spacing, 0.5).max(f64::MIN_POSITIVE),
         quantile(&mut misfit, FIT_QUANTILE),
+    ))
+}
+
+/// One search over `cloud` (at least 2 points) for two samples: the distance from each point
+/// of [`strided`]`(cloud)` to its nearest *other* point of `cloud`, and from each of `others`
+/// to its nearest point of `cloud`.
+fn sampled_distances(cloud: &[Point3], others: &[Point3]) -> Result<(Vec<f64>, Vec<f64>)> {
+    let own = strided(cloud);
+    let query: Vec<Point3> = own.iter().chain(others).copied().collect();
+    // k = 2: the first neighbour of a sampled point of `cloud` is itself (or an exact
+    // duplicate); another point's nearest is its first.
+    let nn = knn::knn_cross(&query, cloud, 2)?;
+    let dist = |i: usize, j: usize| f64::from(nn.row(i).1[j].sqrt());
+    Ok((
+        (0..own.len()).map(|i| dist(i, 1)).collect(),
+        (own.len()..query.len()).map(|i| dist(i, 0)).collect(),
     ))
 }
 
@@ -382,12 +387,7 @@ pub(super) fn median_spacing(cloud: &[Point3]) -> Result<f64> {
     if cloud.len() < 2 {
         return Ok(f64::MIN_POSITIVE);
     }
-    let sample = strided(cloud);
-    // k = 2: the first neighbour of a sampled point is itself (or an exact duplicate).
-    let nn = knn::knn_cross(&sample, cloud, 2)?;
-    let mut d: Vec<f64> = (0..sample.len())
-        .map(|i| f64::from(nn.row(i).1[1].sqrt()))
-        .collect();
+    let (mut d, _) = sampled_distances(cloud, &[])?;
     Ok(quantile(&mut d, 0.5).max(f64::MIN_POSITIVE))
 }
 

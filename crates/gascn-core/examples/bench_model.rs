@@ -12,10 +12,13 @@
 //!
 //! `cargo run --release -p gascn-core --example bench_model -- --preset cpu --precision fp32
 //!  [--data DIR] [--weights CKPT] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]`
+//!
+//! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s), as
+//! in the twin (`benches/twin.py --weights`).
 
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
 use gascn_core::data::{Augment, Dataset, Loader, Split};
-use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
+use gascn_core::model::{load_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::train::{adam_step, zero_moments, AdamConfig};
 mod common;
 
@@ -74,15 +77,19 @@ fn main() -> gascn_core::Result<()> {
     tch::manual_seed(0);
     gascn_core::memory::reuse_freed_memory();
 
-    let cfg = ModelConfig::preset(&preset)?;
-    let mut vs = VarStore::new(Device::Cpu);
-    let mut model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
     let weights: String = arg(&args, "--weights", String::new());
-    if !weights.is_empty() {
-        // Trained weights: the loss's neighbour search depends on how far the predictions
-        // are from the surface (at initialisation it is an order of magnitude slower).
-        vs.load(&weights).map_err(gascn_core::Error::from)?;
-    }
+    // Trained weights (the loss's neighbour search depends on how far the predictions are
+    // from the surface: at initialisation it is an order of magnitude slower) bring their own
+    // network, as the twin takes the checkpoint's config: the bundled model's coarse FC is
+    // wider than the `cpu` preset's.
+    let (vs, cfg, mut model) = if weights.is_empty() {
+        let cfg = ModelConfig::preset(&preset)?;
+        let vs = VarStore::new(Device::Cpu);
+        let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
+        (vs, cfg, model)
+    } else {
+        load_checkpoint(&weights, Device::Cpu)?
+    };
     model.set_precision(precision);
     let mut params = vs.trainable_variables();
     let mut moments = zero_moments(&params)?;

@@ -4,13 +4,15 @@
 //! graphs and the neighbour search on their own.
 //!
 //! `cargo run --release -p gascn-core --example profile_step -- DATA [--preset cpu]
-//!  [--batch 8] [--steps 10] [--threads 2] [--precision fp32]`
+//!  [--weights CKPT] [--batch 8] [--steps 10] [--threads 2] [--precision fp32]`
+//!
+//! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s).
 
 use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
 use gascn_core::data::{Augment, Loader};
 use gascn_core::data::{Dataset, Split};
 use gascn_core::model::graph::knn_graph;
-use gascn_core::model::{Gascn, ModelConfig, Precision, WeightInit};
+use gascn_core::model::{load_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
 use gascn_core::train::{completion_loss, LossConfig};
 mod common;
 
@@ -36,15 +38,18 @@ fn main() -> gascn_core::Result<()> {
     let precision: Precision = arg(&args, "--precision", Precision::Fp32);
     tch::set_num_threads(threads);
     gascn_core::memory::reuse_freed_memory();
-    let cfg = ModelConfig::preset(&preset)?;
-    let vs = VarStore::new(Device::Cpu);
-    let mut model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
-    model.set_precision(precision);
     let weights: String = arg(&args, "--weights", String::new());
-    let mut vs = vs;
-    if !weights.is_empty() {
-        vs.load(&weights).map_err(gascn_core::Error::from)?;
-    }
+    // Trained weights bring their own network (the bundled model's coarse FC is wider than
+    // the `cpu` preset's); without them, the preset from initialisation.
+    let (vs, cfg, mut model) = if weights.is_empty() {
+        let cfg = ModelConfig::preset(&preset)?;
+        let vs = VarStore::new(Device::Cpu);
+        let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
+        (vs, cfg, model)
+    } else {
+        load_checkpoint(&weights, Device::Cpu)?
+    };
+    model.set_precision(precision);
     let mut params = vs.trainable_variables();
     let mut moments = gascn_core::train::zero_moments(&params)?;
     let dataset = Dataset::open(data, Split::Train)?;
@@ -149,7 +154,12 @@ fn main() -> gascn_core::Result<()> {
         })?;
     }
     let mut total = 0.0;
-    println!("preset {preset}, batch {batch}, {threads} threads, {precision}, median of {steps} steps (ms):");
+    let network = if weights.is_empty() {
+        format!("preset {preset} from initialisation")
+    } else {
+        format!("{weights} ({} parameters)", gascn_core::model::parameter_count(&vs))
+    };
+    println!("{network}, batch {batch}, {threads} threads, {precision}, median of {steps} steps (ms):");
     for (name, v) in &mut times {
         let med = median(v);
         if name.starts_with(['1', '2', '3', '5', '6']) || name.starts_with("4b") {

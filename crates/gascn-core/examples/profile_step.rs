@@ -157,9 +157,14 @@ fn main() -> gascn_core::Result<()> {
     let network = if weights.is_empty() {
         format!("preset {preset} from initialisation")
     } else {
-        format!("{weights} ({} parameters)", gascn_core::model::parameter_count(&vs))
+        format!(
+            "{weights} ({} parameters)",
+            gascn_core::model::parameter_count(&vs)
+        )
     };
-    println!("{network}, batch {batch}, {threads} threads, {precision}, median of {steps} steps (ms):");
+    println!(
+        "{network}, batch {batch}, {threads} threads, {precision}, median of {steps} steps (ms):"
+    );
     for (name, v) in &mut times {
         let med = median(v);
         if name.starts_with(['1', '2', '3', '5', '6']) || name.starts_with("4b") {

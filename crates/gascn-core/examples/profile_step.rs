@@ -4,7 +4,8 @@
 //! graphs and the neighbour search on their own.
 //!
 //! `cargo run --release -p gascn-core --example profile_step -- DATA [--preset cpu]
-//!  [--weights CKPT] [--batch 8] [--steps 10] [--threads 2] [--precision fp32]`
+//!  [--weights CKPT] [--batch 8] [--steps 10] [--threads 2] [--precision fp32]
+//!  [--partial-points 2048]`
 //!
 //! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s).
 
@@ -53,7 +54,10 @@ fn main() -> gascn_core::Result<()> {
     let mut params = vs.trainable_variables();
     let mut moments = gascn_core::train::zero_moments(&params)?;
     let dataset = Dataset::open(data, Split::Train)?;
-    let loader = Loader::new(&dataset, common::train_loader(batch, Augment::TRAIN, None))?;
+    let mut loading = common::train_loader(batch, Augment::TRAIN, None);
+    // `train --partial-points`: the network's input size, the encoder's cost.
+    loading.partial_points = Some(arg(&args, "--partial-points", 2048));
+    let loader = Loader::new(&dataset, loading)?;
     let loss_cfg = LossConfig {
         alpha: gascn_core::train::AlphaSchedule::Constant(1.0),
         ..LossConfig::default()

@@ -20,6 +20,7 @@ from types import ModuleType
 import gascn
 import numpy as np
 import pytest
+from checkout import cli
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "cross_protocol.py"
@@ -37,15 +38,6 @@ def _load() -> ModuleType:
 cp = _load()
 
 
-def cli() -> Path:
-    exe = os.environ.get("GASCN_CLI")
-    if exe:
-        return Path(exe)
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    path = target / "debug" / "gascn-cli"
-    if not path.is_file():
-        subprocess.run(["cargo", "build", "--quiet", "-p", "gascn-cli"], cwd=ROOT, check=True)
-    return path
 
 
 def uv_sphere(radius: float, n_lat: int = 48, n_lon: int = 96) -> tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import glob
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -22,6 +21,7 @@ import numpy as np
 import pytest
 
 import gascn
+from checkout import cli
 from clouds import assert_same_cloud
 
 ray = pytest.importorskip(
@@ -36,7 +36,6 @@ from gascn.ray.__main__ import main  # noqa: E402
 # ours to fix (pyproject's pytest settings turn warnings into errors).
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-ROOT = Path(__file__).resolve().parents[2]
 VALID = 19  # scans in the test folder that complete; plus two that fail (below)
 
 
@@ -72,16 +71,6 @@ def scans(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
-def cli() -> Path:
-    """The `gascn-cli` binary of this checkout (built by `cargo test`; built here if not)."""
-    exe = os.environ.get("GASCN_CLI")
-    if exe:
-        return Path(exe)
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    exe_path = target / "debug" / "gascn-cli"
-    if not exe_path.is_file():
-        subprocess.run(["cargo", "build", "--quiet", "-p", "gascn-cli"], cwd=ROOT, check=True)
-    return exe_path
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +14,7 @@ from types import ModuleType
 import gascn
 import numpy as np
 import pytest
+from checkout import cli
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,15 +30,6 @@ def _load() -> ModuleType:
 vs = _load()
 
 
-def cli() -> Path:
-    exe = os.environ.get("GASCN_CLI")
-    if exe:
-        return Path(exe)
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    path = target / "debug" / "gascn-cli"
-    if not path.is_file():
-        subprocess.run(["cargo", "build", "--quiet", "-p", "gascn-cli"], cwd=ROOT, check=True)
-    return path
 
 
 def test_boxes_are_grouped_by_their_shape_as_in_the_cross_protocol_set() -> None:

@@ -18,13 +18,13 @@
 
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
 use gascn_core::data::{Augment, Dataset, Loader, Split};
-use gascn_core::model::{load_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
+use gascn_core::model::Precision;
 use gascn_core::train::{adam_step, zero_moments, AdamConfig};
 mod common;
 
 use common::arg;
 use std::time::Instant;
-use tch::{nn::VarStore, Device, Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 /// `(median, p90, min)` of `ms`.
 fn stats(ms: &mut [f64]) -> (f64, f64, f64) {
@@ -78,18 +78,9 @@ fn main() -> gascn_core::Result<()> {
     gascn_core::memory::reuse_freed_memory();
 
     let weights: String = arg(&args, "--weights", String::new());
-    // Trained weights (the loss's neighbour search depends on how far the predictions are
-    // from the surface: at initialisation it is an order of magnitude slower) bring their own
-    // network, as the twin takes the checkpoint's config: the bundled model's coarse FC is
-    // wider than the `cpu` preset's.
-    let (vs, cfg, mut model) = if weights.is_empty() {
-        let cfg = ModelConfig::preset(&preset)?;
-        let vs = VarStore::new(Device::Cpu);
-        let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
-        (vs, cfg, model)
-    } else {
-        load_checkpoint(&weights, Device::Cpu)?
-    };
+    // Trained weights: the loss's neighbour search depends on how far the predictions are
+    // from the surface (at initialisation it is an order of magnitude slower).
+    let (vs, cfg, mut model) = common::network(&preset, &weights)?;
     model.set_precision(precision);
     let mut params = vs.trainable_variables();
     let mut moments = zero_moments(&params)?;

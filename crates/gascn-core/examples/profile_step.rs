@@ -13,14 +13,14 @@ use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
 use gascn_core::data::{Augment, Loader};
 use gascn_core::data::{Dataset, Split};
 use gascn_core::model::graph::knn_graph;
-use gascn_core::model::{load_checkpoint, Gascn, ModelConfig, Precision, WeightInit};
+use gascn_core::model::Precision;
 use gascn_core::train::{completion_loss, LossConfig};
 mod common;
 
 use common::arg;
 use std::collections::BTreeMap;
 use std::time::Instant;
-use tch::{nn::VarStore, Device, Tensor};
+use tch::Tensor;
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -40,16 +40,7 @@ fn main() -> gascn_core::Result<()> {
     tch::set_num_threads(threads);
     gascn_core::memory::reuse_freed_memory();
     let weights: String = arg(&args, "--weights", String::new());
-    // Trained weights bring their own network (the bundled model's coarse FC is wider than
-    // the `cpu` preset's); without them, the preset from initialisation.
-    let (vs, cfg, mut model) = if weights.is_empty() {
-        let cfg = ModelConfig::preset(&preset)?;
-        let vs = VarStore::new(Device::Cpu);
-        let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
-        (vs, cfg, model)
-    } else {
-        load_checkpoint(&weights, Device::Cpu)?
-    };
+    let (vs, cfg, mut model) = common::network(&preset, &weights)?;
     model.set_precision(precision);
     let mut params = vs.trainable_variables();
     let mut moments = gascn_core::train::zero_moments(&params)?;

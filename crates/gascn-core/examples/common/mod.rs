@@ -2,6 +2,22 @@
 //! settings of a training step (the trainer's, with a fixed seed).
 
 use gascn_core::data::{Augment, FrameMode, LoaderConfig, ViewChoice};
+use gascn_core::model::{load_checkpoint, Gascn, ModelConfig, WeightInit};
+use tch::{nn::VarStore, Device};
+
+/// The network to time: a checkpoint's own (`weights` not empty: its config, whatever
+/// `preset` says — the bundled model's coarse FC is wider than the `cpu` preset's, and the
+/// twin takes the checkpoint's config too), else `preset` from initialisation.
+pub fn network(preset: &str, weights: &str) -> gascn_core::Result<(VarStore, ModelConfig, Gascn)> {
+    if weights.is_empty() {
+        let cfg = ModelConfig::preset(preset)?;
+        let vs = VarStore::new(Device::Cpu);
+        let model = Gascn::new(&vs.root(), &cfg, WeightInit::default())?;
+        Ok((vs, cfg, model))
+    } else {
+        load_checkpoint(weights, Device::Cpu)
+    }
+}
 
 /// The value after `name` in `args`, parsed, or `default` when absent or unparsable.
 pub fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {

@@ -91,9 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args(argv)
     views = views_of(a.data, a.views.split(","))
-    if a.out.exists():
-        shutil.rmtree(a.out)
     comp = a.out / "completions"
+    if comp.exists():  # only what this script writes: --out may hold other things
+        shutil.rmtree(comp)
+    a.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         # One flat folder of links: one `complete` call (one model load) for every view.
         for fam, obj, v, path in views:

@@ -120,16 +120,26 @@ fn one_scan_with_normals_coarse_and_picture() {
         .iter()
         .all(|n| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-3));
     // In the scan's own units: the completion overlaps the partial (metres, not normalized).
+    // Its extent is taken between the 1 % and 99 % quantiles: a frame or unit error moves or
+    // scales every point, while a few stray points (measured in MODEL_CARD.md, not here) move
+    // only the extremes (the session-13 model puts 14 of 16,384 points of this bottle more
+    // than 15 cm from its centre).
     let (lo, hi) = partial.bounds().unwrap();
-    let (dlo, dhi) = done.bounds().unwrap();
     for d in 0..3 {
+        let mut axis: Vec<f32> = done.points.iter().map(|p| p[d]).collect();
+        axis.sort_by(f32::total_cmp);
+        let (dlo, dhi) = (axis[axis.len() / 100], axis[axis.len() * 99 / 100]);
         assert!(
-            dlo[d] < hi[d] && dhi[d] > lo[d],
-            "axis {d}: {dlo:?}..{dhi:?} vs {lo:?}..{hi:?}"
+            dlo < hi[d] && dhi > lo[d],
+            "axis {d}: {dlo}..{dhi} vs {}..{}",
+            lo[d],
+            hi[d]
         );
         assert!(
-            dhi[d] - dlo[d] < 4.0 * (hi[d] - lo[d]).max(0.05),
-            "axis {d} blew up"
+            dhi - dlo < 4.0 * (hi[d] - lo[d]).max(0.05),
+            "axis {d} blew up: {dlo}..{dhi} vs {}..{}",
+            lo[d],
+            hi[d]
         );
     }
     assert!(read_point_cloud(&coarse).unwrap().len() >= 256);

@@ -36,15 +36,13 @@ import gascn  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: The generator's families and the cross-protocol groups they belong to; boxes go by their
-#: shape as in the cross-protocol set (thinnest extent ≤ FLAT_RATIO × the longest: flat).
+#: The generator's families and the cross-protocol groups they belong to: the set's own table
+#: (boxes go by their shape there too: thinnest extent ≤ FLAT_RATIO × the longest is flat), plus
+#: the two families the set leaves out (``NOT_IN_SET``).
 FAMILY_GROUPS: dict[str, str] = {
-    "ball": "compact", "bottle": "compact", "bowl": "compact", "can": "compact", "cup": "compact",
-    "fruit": "compact", "jar": "compact", "mug": "compact",
-    "tool": "thin", "utensil": "thin",
+    **{family: group for family, group, _ in xp.PROCEDURAL if family != "box"},
+    "utensil": "thin",
     "plate": "flat",
-    "chair": "furniture", "table": "furniture", "sofa": "furniture", "cabinet": "furniture",
-    "lamp": "furniture",
 }
 
 #: The family folder of the real meshes (their own row: the split holds few of them).
@@ -125,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if sel:
             summary[g] = {"cd_l1_diag_1e3": 1e3 * float(np.mean([r["cd_l1_diag"] for r in sel])),
                           "f_diag": float(np.mean([r["f_diag"] for r in sel])), "views": len(sel)}
-    (a.out / "summary.json").write_text(json.dumps({"command": cmd, "groups": summary}, indent=1) + "\n")
+    (a.out / "summary.json").write_text(json.dumps({"command": [c if c != tmp else "VIEWS" for c in cmd], "data": str(a.data), "views": a.views, "groups": summary}, indent=1) + "\n")
     (a.out / "views.json").write_text(json.dumps(per_view, indent=1) + "\n")
     print("| group | views | CD-L1/diag ×1e3 | F@1 % diag |\n|---|---:|---:|---:|")
     for g, s in summary.items():

@@ -21,9 +21,19 @@
 //! measured and was worse on every protocol, the table-cut one included (it keeps the
 //! prediction's spray below the object; MODEL_CARD.md).
 //!
+//! Without a camera, one case still has a silhouette to test against: a planar scan (a tool,
+//! a pair of scissors or a board lying on a table, seen from above or below). Whatever the
+//! camera's position, it looked at such an object across its plane, so the object's outline in
+//! that plane is the scan's own, up to what the camera missed at the edges. [`planar_silhouette`]
+//! carves the predicted points that project onto the plane well outside the scan's footprint:
+//! the network's blur that fills a pair of scissors' finger holes and the gap between its
+//! blades, where the camera saw the table or nothing.
+//!
 //! Measured on the cross-protocol set (MODEL_CARD.md, "What each part of the recipe gave").
 
-use super::merge::{diagonal, median_spacing};
+use nalgebra::{Matrix3, SymmetricEigen};
+
+use super::merge::{diagonal, median_spacing, quantile, within_radius};
 use crate::cloud::Point3;
 use crate::error::{Error, Result};
 
@@ -161,6 +171,83 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         .collect())
 }
 
+/// A scan is planar when its thinnest extent is at most this fraction of its longest, both
+/// measured between the 1 % and 99 % quantiles of the scan along its principal axes (so a few
+/// stray returns do not decide). Chosen on the training data's validation split (686 views,
+/// session 14): 0.06 carved too few views to matter, 0.12 and above began to take flat boxes'
+/// and compact objects' true points (flat objects 14.39 → 15.9 at 0.12).
+pub const PLANAR_RATIO: f64 = 0.08;
+
+/// A predicted point is off the planar scan's footprint when no scan point lies within this
+/// many of the scan's median spacings of it, in the plane...
+pub const SILHOUETTE_SPACINGS: f64 = 6.0;
+
+/// ... and none within this fraction of the scan's diagonal (the larger radius of the two
+/// decides: a sparse scan leaves wide gaps between its returns, a dense one misses a rim at
+/// grazing angles). Both chosen with [`PLANAR_RATIO`] on the validation split.
+pub const SILHOUETTE_DIAGONAL: f64 = 0.04;
+
+/// For a planar scan ([`PLANAR_RATIO`]): which of `points` lie off the scan's footprint in its
+/// own plane (`true` = carved, as [`free_space`]); `None` when the scan is not planar (or has
+/// fewer than 3 points), and nothing is carved. Both clouds in one frame and unit.
+///
+/// The plane is the scan's two principal axes; distances are measured in it, so a point
+/// above or below the object's footprint is kept (the camera may not have seen through the
+/// object to it). No camera is needed: any camera that made a planar scan looked across it.
+///
+/// # Shapes
+/// `points [N, 3]`, `scan [S, 3]` → `[N]` or none.
+///
+/// # Errors
+/// [`Error::EmptyCloud`] / [`Error::NonFinite`] for an empty or non-finite cloud.
+pub fn planar_silhouette(points: &[Point3], scan: &[Point3]) -> Result<Option<Vec<bool>>> {
+    crate::cloud::validate(scan, "scan")?;
+    crate::cloud::validate(points, "points")?;
+    if scan.len() < 3 {
+        return Ok(None);
+    }
+    let n = scan.len() as f64;
+    let mut mean = [0f64; 3];
+    for p in scan {
+        for d in 0..3 {
+            mean[d] += f64::from(p[d]) / n;
+        }
+    }
+    let centred = |p: &Point3| [0, 1, 2].map(|d| f64::from(p[d]) - mean[d]);
+    let mut cov = Matrix3::<f64>::zeros();
+    for p in scan {
+        let q = centred(p);
+        for r in 0..3 {
+            for c in 0..3 {
+                cov[(r, c)] += q[r] * q[c] / n;
+            }
+        }
+    }
+    let eig = SymmetricEigen::new(cov);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let axes = order.map(|i| {
+        let v = eig.eigenvectors.column(i);
+        [v[0], v[1], v[2]]
+    });
+    let along = |p: &Point3, a: usize| dot(centred(p), axes[a]);
+    let extents = [0, 1, 2].map(|a| {
+        let mut x: Vec<f64> = scan.iter().map(|p| along(p, a)).collect();
+        let hi = quantile(&mut x, 0.99);
+        hi - quantile(&mut x, 0.01)
+    });
+    if extents[0] <= f64::MIN_POSITIVE || extents[2] > PLANAR_RATIO * extents[0] {
+        return Ok(None);
+    }
+    let in_plane = |p: &Point3| [along(p, 0) as f32, along(p, 1) as f32, 0.0];
+    let footprint: Vec<Point3> = scan.iter().map(in_plane).collect();
+    let radius = (SILHOUETTE_SPACINGS * median_spacing(&footprint)?)
+        .max(SILHOUETTE_DIAGONAL * norm(extents));
+    let projected: Vec<Point3> = points.iter().map(in_plane).collect();
+    let on = within_radius(&projected, &footprint, radius)?;
+    Ok(Some(on.into_iter().map(|o| !o).collect()))
+}
+
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -273,5 +360,89 @@ mod tests {
         assert!(free_space(&scan, &scan, [0.0, 0.0, 2.0]).is_ok());
         assert!(free_space(&scan, &scan, [f64::NAN, 0.0, 0.0]).is_err());
         assert!(free_space(&[], &scan, [0.0, 0.0, -2.0]).is_err());
+    }
+
+    /// A flat ring (outer radius 1, inner 0.5) sampled on a 0.02 grid, tilted out of every
+    /// coordinate plane: a scissors' finger ring as a depth camera returns it.
+    fn tilted_ring() -> (Vec<Point3>, impl Fn([f64; 3]) -> Point3) {
+        let tilt = |p: [f64; 3]| -> Point3 {
+            // Rotation about x by 0.6 rad, then about z by 0.3 rad, then a shift.
+            let (s1, c1) = 0.6f64.sin_cos();
+            let (s2, c2) = 0.3f64.sin_cos();
+            let q = [p[0], c1 * p[1] - s1 * p[2], s1 * p[1] + c1 * p[2]];
+            [
+                (c2 * q[0] - s2 * q[1] + 3.0) as f32,
+                (s2 * q[0] + c2 * q[1] - 1.0) as f32,
+                (q[2] + 0.5) as f32,
+            ]
+        };
+        let mut scan = Vec::new();
+        for i in -50..=50 {
+            for j in -50..=50 {
+                let (x, y) = (f64::from(i) * 0.02, f64::from(j) * 0.02);
+                let r = x.hypot(y);
+                if (0.5..=1.0).contains(&r) {
+                    scan.push(tilt([x, y, 0.003 * ((i * 7 + j * 3) % 5) as f64]));
+                }
+            }
+        }
+        (scan, tilt)
+    }
+
+    #[test]
+    fn a_planar_scan_carves_its_holes_and_surroundings_only() {
+        let (scan, tilt) = tilted_ring();
+        let points = [
+            [0.0, 0.0, 0.0],   // the ring's hole (radius 0.5 > 6 spacings, 4 % of ~2.8)
+            [0.75, 0.0, 0.0],  // on the ring: kept
+            [0.0, -0.75, 0.4], // over the ring, off its plane: kept (maybe unseen)
+            [1.05, 0.0, 0.0],  // just past the rim, within the radius: kept
+            [2.0, 0.5, 0.0],   // beside the ring, where the camera saw the table
+        ]
+        .map(&tilt);
+        let carved = planar_silhouette(&points, &scan).unwrap().expect("planar");
+        assert_eq!(carved, [true, false, false, false, true]);
+        // The same answer as a brute-force search in the plane at the radius the rule gives:
+        // spacing 0.02 → 0.12; 4 % of the diagonal of the 2 × 2 × ~0 extents, ~0.11.
+        for (p, c) in points.iter().zip(&carved) {
+            let q = [0, 1, 2].map(|d| f64::from(p[d]));
+            let near = scan.iter().any(|s| {
+                let v = [0, 1, 2].map(|d| f64::from(s[d]) - q[d]);
+                // In-plane distance: the component along the ring's normal removed.
+                let n = {
+                    let a = tilt([0.0, 0.0, 1.0]);
+                    let o = tilt([0.0, 0.0, 0.0]);
+                    [0, 1, 2].map(|d| f64::from(a[d]) - f64::from(o[d]))
+                };
+                let along = dot(v, n);
+                (dot(v, v) - along * along).sqrt() <= 0.12
+            });
+            assert_eq!(*c, !near, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn a_scan_with_depth_carves_nothing() {
+        // Three faces of a cube (a box seen from a corner): not planar.
+        let mut scan = Vec::new();
+        for i in 0..30 {
+            for j in 0..30 {
+                let (u, v) = (i as f32 / 29.0, j as f32 / 29.0);
+                scan.extend([[u, v, 0.0], [u, 0.0, v], [0.0, u, v]]);
+            }
+        }
+        let points = [[5.0, 5.0, 5.0], [0.5, 0.5, 0.5]];
+        assert_eq!(planar_silhouette(&points, &scan).unwrap(), None);
+        // The ring with every other return lifted by 0.3 (15 % of its 2.0 extent): not planar.
+        let (ring, _) = tilted_ring();
+        let thick: Vec<Point3> = ring
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [p[0], p[1], p[2] + 0.3 * (i % 2) as f32])
+            .collect();
+        assert_eq!(planar_silhouette(&points, &thick).unwrap(), None);
+        assert!(planar_silhouette(&points, &ring[..2]).unwrap().is_none());
+        assert!(planar_silhouette(&[], &ring).is_err());
+        assert!(planar_silhouette(&points, &[[f32::NAN, 0.0, 0.0]; 4]).is_err());
     }
 }

@@ -261,7 +261,7 @@ pub(super) fn diagonal(cloud: &[Point3]) -> f64 {
 /// (the side the sensor did not see), where a nearest search is at its slowest and its answer
 /// is not needed. Targets are binned in cells of side `radius`; a query looks at the 27 cells
 /// around its own. Falls back to the exact nearest search when that grid would be too large.
-fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec<bool>> {
+pub(super) fn within_radius(query: &[Point3], target: &[Point3], radius: f64) -> Result<Vec<bool>> {
     crate::cloud::validate(target, "scan")?;
     let (lo, hi) = bounds(target);
     let dims = [0, 1, 2].map(|d| ((hi[d] - lo[d]) / radius).floor() as usize + 1);
@@ -370,7 +370,7 @@ fn strided(cloud: &[Point3]) -> Vec<Point3> {
 }
 
 /// The element at rank `round(q × (len − 1))` (reorders `values`; `values` is not empty).
-fn quantile(values: &mut [f64], q: f64) -> f64 {
+pub(super) fn quantile(values: &mut [f64], q: f64) -> f64 {
     let at = ((values.len() - 1) as f64 * q).round() as usize;
     *values.select_nth_unstable_by(at, f64::total_cmp).1
 }

@@ -486,10 +486,12 @@ impl Completer {
                 Some((scan_local, scan_exact)) => {
                     // Merged in the model's frame (unit scale, so the radius rule holds for
                     // any units); observed points are then the caller's own coordinates.
-                    let carved = c
-                        .camera
-                        .map(|cam| carve::free_space(fine_local, scan_local, cam))
-                        .transpose()?;
+                    // The camera's own free space when it is known; otherwise, for a planar
+                    // scan, the scan's footprint in its plane (carve.rs).
+                    let carved = match c.camera {
+                        Some(cam) => Some(carve::free_space(fine_local, scan_local, cam)?),
+                        None => carve::planar_silhouette(fine_local, scan_local)?,
+                    };
                     let merged = merge_observed(
                         fine_local,
                         fine_normals.as_deref(),

@@ -414,3 +414,48 @@ fn a_known_camera_carves_what_it_saw_to_be_empty() {
         .unwrap_err();
     assert!(err.to_string().contains("keep_input"), "{err}");
 }
+
+#[test]
+fn a_planar_scan_keeps_the_completion_on_its_footprint() {
+    // A flat ring lying on a table (a scissors' finger ring, 4 cm across the outside, 2 cm
+    // hole), seen from above: 1 mm returns.
+    let mut scan = Vec::new();
+    for i in -40..=40 {
+        for j in -40..=40 {
+            let (x, y) = (i as f32 * 0.001, j as f32 * 0.001);
+            if (0.02..=0.04).contains(&x.hypot(y)) {
+                scan.push([x, y, 0.004]);
+            }
+        }
+    }
+    // Off the footprint: farther from the ring, in its plane, than the rule's radius
+    // (carve.rs: 6 median spacings, 6 mm, or 4 % of the diagonal, ~4.5 mm; a hair more for
+    // f32 rounding).
+    let off = |done: &Completion| {
+        done.fine
+            .iter()
+            .filter(|p| {
+                let r = p[0].hypot(p[1]);
+                !(0.02 - 0.0061..=0.04 + 0.0061).contains(&r)
+            })
+            .count()
+    };
+    let c = Completer::default_model(cpu()).unwrap();
+    let out = c.complete(&scan).unwrap();
+    assert_eq!(out.fine.len(), c.config().fine_points() as usize);
+    assert_eq!(off(&out), 0, "points off the ring's footprint");
+    // The network's own output (no scan kept, nothing carved) fills the hole: what the
+    // carving is for (the bundled model: 1,493 of 16,384 points).
+    let raw = Completer::default_model(CompleterOptions {
+        keep_input: false,
+        ..cpu()
+    })
+    .unwrap()
+    .complete(&scan)
+    .unwrap();
+    assert!(
+        off(&raw) > 160,
+        "{} raw points off the footprint",
+        off(&raw)
+    );
+}

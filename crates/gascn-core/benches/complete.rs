@@ -5,7 +5,7 @@
 //! First the bundled default model on the bundled real scan (the YCB cup,
 //! `examples/data/065-c_cups_partial.pcd`), as `gascn-cli complete` runs it (scan kept) and
 //! raw: the merge's cost depends on where the predicted points lie, so this is the number
-//! for issue 13's latency bar; the cup with its camera known (free space carved); and the same cup as a dense scan (16 × its points, scan kept). Then the `cpu` (the default model's network), `paper`,
+//! for issue 13's latency bar; the cup with its camera known (free space carved); the same cup as a dense scan (16 × its points, scan kept); and a planar scan (a flat ring: its footprint carved). Then the `cpu` (the default model's network), `paper`,
 //! `small` and `pcn` (PCN's layout at paper sizes) presets with random weights, fp32 and
 //! bf16, raw (the network's speed does not depend on its weights).
 //!
@@ -33,6 +33,21 @@ fn scan() -> Vec<Point3> {
             [0.04 * rho * phi.cos(), 0.06 * rho * phi.sin(), 0.1 * z]
         })
         .collect()
+}
+
+/// A flat ring lying on a table seen from above (a scissors' finger ring: 4 cm across the
+/// outside, a 2 cm hole), 1 mm returns.
+fn flat_ring() -> Vec<Point3> {
+    let mut ring = Vec::new();
+    for i in -40..=40 {
+        for j in -40..=40 {
+            let (x, y) = (i as f32 * 0.001, j as f32 * 0.001);
+            if (0.02..=0.04).contains(&x.hypot(y)) {
+                ring.push([x, y, 0.004]);
+            }
+        }
+    }
+    ring
 }
 
 fn completer(dir: &std::path::Path, preset: &str, precision: Precision) -> Completer {
@@ -102,6 +117,12 @@ fn bench(c: &mut Criterion) {
                     comp.complete_seen_from(Coords::F32(&cup), camera)
                         .expect("complete")
                 });
+            });
+            // A planar scan (a flat ring 4 cm across, 1 mm returns, 3,770 points): the
+            // predicted points off its footprint are carved before the merge.
+            let ring = flat_ring();
+            g.bench_function("default flat ring single scan kept", |b| {
+                b.iter(|| comp.complete(&ring).expect("complete"));
             });
         }
     }

@@ -105,8 +105,9 @@ impl Completion {
 ///     batch_size: clouds per forward pass in :meth:`complete_batch`, ≥ 1.
 ///     seed: seed of the input resampling, ``0 ≤ seed < 2**64``.
 ///     keep_input: put the scan's own points back where it has returns (the output keeps its
-///         size; the network's points fill only what the scan did not see). Default: the
-///         network's raw output.
+///         size; the network's points fill only what the scan did not see), and carve the
+///         predicted points off a planar scan's footprint or, with ``camera``, in the space the
+///         camera saw empty. Default true; false gives the network's raw output.
 ///
 /// Raises:
 ///     FileNotFoundError, PermissionError, OSError: the checkpoint cannot be read

@@ -179,7 +179,8 @@ struct CompleteArgs {
     points: Option<usize>,
     /// Write the network's raw output. By default the scan's own points are put back where it
     /// has returns (same output size, the network's points only where the scan saw nothing),
-    /// which is closer to the surface on every test protocol measured.
+    /// which is closer to the surface on every test protocol measured, and a planar scan's
+    /// predicted points off its footprint are carved (a tool or board lying on a table).
     #[arg(long)]
     raw: bool,
     /// The camera centre that took the scan, X,Y,Z in the scan's frame and units (0,0,0 for a

@@ -69,8 +69,9 @@ pub struct CompleterOptions {
     /// own points instead of the network's guess of them, at the same output size
     /// ([`merge_observed`], in the model's frame; observed points come back exactly as they
     /// were given). Default true: on the cross-protocol test set it lowers CD-L1/diag and
-    /// raises F@1 % diag in every group and protocol, for every model measured (MODEL_CARD.md);
-    /// false gives the network's raw output.
+    /// raises F@1 % diag in every group and protocol, for every model measured (MODEL_CARD.md).
+    /// A planar scan's predicted points off its footprint are carved first
+    /// ([`carve::planar_silhouette`]). False gives the network's raw output.
     pub keep_input: bool,
 }
 

@@ -9,10 +9,14 @@
 //! 3. The cloud is resampled to [`CompleterOptions::input_points`] (the training input size;
 //!    seeded, so the same cloud always gives the same output).
 //! 4. The network runs (no gradient) on the chosen device.
-//! 5. Everything is mapped back: points by the inverse similarity and rotation, normals by the
+//! 5. With [`CompleterOptions::keep_input`] (the default), in the model's frame: predicted
+//!    points the camera saw to be empty are carved — with the camera known,
+//!    [`carve::free_space`]; without, for a planar scan, those off its footprint
+//!    ([`carve::planar_silhouette`]) — and the scan is merged in ([`merge_observed`]).
+//! 6. Everything is mapped back: points by the inverse similarity and rotation, normals by the
 //!    rotation, σ by the scale (so σ is in the scan's units).
 //!
-//! **Precision.** Steps 1, 2 and 5 compute in float64; only the cloud in the model's frame
+//! **Precision.** Steps 1, 2 and 6 compute in float64; only the cloud in the model's frame
 //! (centred, unit size) is float32. Give float64 positions ([`Completer::complete_f64`],
 //! [`Coords::F64`], or a [`PointCloud`](crate::PointCloud) read from a float64 file through
 //! [`PointCloud::coords`](crate::PointCloud::coords)) and the [`Completion`] carries float64

@@ -67,20 +67,14 @@ mod utensil {
     pub const SCISSOR_OPENING: Span = Span(0.03, 0.3);
     pub const SCISSOR_ARM: Span = Span(0.015, 0.03);
     pub const SCISSOR_RING: Span = Span(0.01, 0.02);
-    /// Up to 7 mm: moulded plastic handles are thick (a ring tube of 2.5–4.5 mm, the range
-    /// until session 14, made the whole pair at most ~11 mm thick; the held-out YCB scissors
-    /// are 16 mm, and completions of them came out worse than their scans).
-    pub const SCISSOR_RING_TUBE: Span = Span(0.003, 0.007);
+    pub const SCISSOR_RING_TUBE: Span = Span(0.0025, 0.0045);
     pub const SCISSOR_RING_STRETCH: Span = Span(1.0, 1.6);
-    /// Spring clamp: jaw length, handle length, lever width, thickness as a fraction of the
-    /// jaw and handle together, half the angle between the handles (rad), spring coil radius.
+    /// Spring clamp: jaw length, handle length, lever width and thickness, half the angle
+    /// between the handles (rad), spring coil radius.
     pub const CLAMP_JAW: Span = Span(0.03, 0.06);
     pub const CLAMP_HANDLE: Span = Span(0.06, 0.12);
     pub const CLAMP_WIDTH: Span = Span(0.012, 0.026);
-    /// Plastic spring clamps are chunky: the medium clamp among the YCB training meshes is
-    /// 26 mm thick for 89 mm of length (0.29). Until session 14 the thickness was drawn on
-    /// its own, 8–18 mm whatever the length (0.04–0.2 of it).
-    pub const CLAMP_THICKNESS: Span = Span(0.12, 0.3);
+    pub const CLAMP_THICKNESS: Span = Span(0.008, 0.018);
     pub const CLAMP_HANDLE_ANGLE: Span = Span(0.12, 0.35);
     pub const CLAMP_COIL: Span = Span(0.007, 0.013);
 }
@@ -316,8 +310,7 @@ fn spring_clamp(rng: &mut ChaCha8Rng) -> TriMesh {
     let jaw = u::CLAMP_JAW.sample(rng);
     let handle = u::CLAMP_HANDLE.sample(rng);
     let width = u::CLAMP_WIDTH.sample(rng);
-    // Not a fin: at most 1.5 × the lever's width.
-    let thick = (u::CLAMP_THICKNESS.sample(rng) * (jaw + handle)).min(1.5 * width);
+    let thick = u::CLAMP_THICKNESS.sample(rng);
     let open = u::CLAMP_HANDLE_ANGLE.sample(rng);
     let coil = u::CLAMP_COIL.sample(rng);
     let mut mesh = TriMesh::default();

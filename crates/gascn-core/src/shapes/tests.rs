@@ -225,9 +225,8 @@ fn open_vessels_have_an_inside() {
 fn utensils_and_plates_are_thin_and_flat() {
     for seed in 0..24 {
         let [sx, sy, sz] = size(&generate(Category::Utensil, seed));
-        // A plastic spring clamp is the thickest (the YCB medium clamp: 0.29 of its length).
         assert!(
-            sz < 0.35 * sx.max(sy),
+            sz < 0.25 * sx.max(sy),
             "utensil seed {seed}: {sx} × {sy} × {sz}"
         );
         let [sx, sy, sz] = size(&generate(Category::Plate, seed));

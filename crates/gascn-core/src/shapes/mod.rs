@@ -144,10 +144,9 @@ pub enum Category {
     /// stretched 1.25–1.7× along the handle, 5–11 mm deep), knife (handle 0.085–0.12 ×
     /// 0.014–0.022 × 6–14 mm; blade 0.08–0.15 × 0.014–0.03 × 1.5–3 mm curving to a point),
     /// scissors (blades 0.055–0.11 long, 9–16 mm wide at the pivot, opened 0.03–0.3 rad each
-    /// side; finger rings 0.01–0.02 in radius, tube 3–7 mm, stretched up to 1.6×) or a
+    /// side; finger rings 0.01–0.02 in radius, tube 2.5–4.5 mm, stretched up to 1.6×) or a
     /// spring clamp (jaws 0.03–0.06, handles 0.06–0.12 opened 0.12–0.35 rad each side, levers
-    /// 0.012–0.026 wide and 0.12–0.3 of the clamp's length thick, at most 1.5 × their width,
-    /// a coil spring at the pivot). Cutlery is bent with a
+    /// 0.012–0.026 wide and 8–18 mm thick, a coil spring at the pivot). Cutlery is bent with a
     /// radius of 0.6–2 m, so both ends lift off the table.
     Utensil,
     /// Plate or other flat dish, one of five kinds: dinner plate or saucer (rim radius

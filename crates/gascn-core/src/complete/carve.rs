@@ -230,20 +230,23 @@ pub fn planar_silhouette(points: &[Point3], scan: &[Point3]) -> Result<Option<Ve
         let v = eig.eigenvectors.column(i);
         [v[0], v[1], v[2]]
     });
-    let along = |p: &Point3, a: usize| dot(centred(p), axes[a]);
+    // The scan in its principal frame, projected once: the extents and the footprint both
+    // come from it.
+    let local = |p: &Point3| axes.map(|a| dot(centred(p), a));
+    let scan_local: Vec<[f64; 3]> = scan.iter().map(local).collect();
     let extents = [0, 1, 2].map(|a| {
-        let mut x: Vec<f64> = scan.iter().map(|p| along(p, a)).collect();
+        let mut x: Vec<f64> = scan_local.iter().map(|q| q[a]).collect();
         let hi = quantile(&mut x, 0.99);
         hi - quantile(&mut x, 0.01)
     });
     if extents[0] <= f64::MIN_POSITIVE || extents[2] > PLANAR_RATIO * extents[0] {
         return Ok(None);
     }
-    let in_plane = |p: &Point3| [along(p, 0) as f32, along(p, 1) as f32, 0.0];
-    let footprint: Vec<Point3> = scan.iter().map(in_plane).collect();
+    let in_plane = |q: [f64; 3]| [q[0] as f32, q[1] as f32, 0.0];
+    let footprint: Vec<Point3> = scan_local.into_iter().map(in_plane).collect();
     let radius = (SILHOUETTE_SPACINGS * median_spacing(&footprint)?)
         .max(SILHOUETTE_DIAGONAL * norm(extents));
-    let projected: Vec<Point3> = points.iter().map(in_plane).collect();
+    let projected: Vec<Point3> = points.iter().map(|p| in_plane(local(p))).collect();
     let on = within_radius(&projected, &footprint, radius)?;
     Ok(Some(on.into_iter().map(|o| !o).collect()))
 }
@@ -404,16 +407,16 @@ mod tests {
         assert_eq!(carved, [true, false, false, false, true]);
         // The same answer as a brute-force search in the plane at the radius the rule gives:
         // spacing 0.02 → 0.12; 4 % of the diagonal of the 2 × 2 × ~0 extents, ~0.11.
+        // In-plane distance: the component along the ring's normal removed.
+        let n = {
+            let a = tilt([0.0, 0.0, 1.0]);
+            let o = tilt([0.0, 0.0, 0.0]);
+            [0, 1, 2].map(|d| f64::from(a[d]) - f64::from(o[d]))
+        };
         for (p, c) in points.iter().zip(&carved) {
             let q = [0, 1, 2].map(|d| f64::from(p[d]));
             let near = scan.iter().any(|s| {
                 let v = [0, 1, 2].map(|d| f64::from(s[d]) - q[d]);
-                // In-plane distance: the component along the ring's normal removed.
-                let n = {
-                    let a = tilt([0.0, 0.0, 1.0]);
-                    let o = tilt([0.0, 0.0, 0.0]);
-                    [0, 1, 2].map(|d| f64::from(a[d]) - f64::from(o[d]))
-                };
                 let along = dot(v, n);
                 (dot(v, v) - along * along).sqrt() <= 0.12
             });

@@ -12,7 +12,7 @@
 //! [`PIXEL_SPACINGS`] × the scan's median angular spacing, so a sparse scan gets coarse
 //! pixels); each pixel keeps the distance of its nearest return. A predicted point is in free
 //! space when no return lies within [`WINDOW`] pixels of its direction (it projects onto the
-//! background), or when it lies more than [`MARGIN_DIAGONAL`] × the prediction's diagonal in
+//! background), or when it lies more than [`MARGIN_DIAGONAL`] × the prediction's size in
 //! front of the nearest return around its direction. Points behind the camera's image plane
 //! are never carved. No camera intrinsics are needed: the image is built from the scan itself.
 //!
@@ -33,7 +33,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen};
 
-use super::merge::{diagonal, median_spacing, quantile, within_radius};
+use super::merge::{median_spacing, quantile, size, within_radius};
 use crate::cloud::Point3;
 use crate::error::{Error, Result};
 
@@ -48,8 +48,9 @@ pub const PIXEL_SPACINGS: f64 = 1.5;
 pub const WINDOW: usize = 2;
 
 /// How far in front of the nearest observed return a predicted point must lie to be carved,
-/// as a fraction of the prediction's bounding-box diagonal (sensor noise and the prediction's
-/// own blur about the observed surface are not free space).
+/// as a fraction of the prediction's size (its bounding-box diagonal without its stray points,
+/// [`super::merge::SIZE_QUANTILE`]): sensor noise and the prediction's own blur about the
+/// observed surface are not free space.
 pub const MARGIN_DIAGONAL: f64 = 0.02;
 
 /// Which of `points` lie in space the camera at `camera` saw to be empty, given what it saw
@@ -149,7 +150,7 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
         let i = y * width + x;
         nearest[i] = nearest[i].min(r);
     }
-    let margin = MARGIN_DIAGONAL * diagonal(points);
+    let margin = MARGIN_DIAGONAL * size(points);
     Ok(points
         .iter()
         .map(|p| {
@@ -325,7 +326,7 @@ mod tests {
             points.push([r(), r(), r() * 0.8]);
         }
         let carved = free_space(&points, &scan, camera).unwrap();
-        let margin = MARGIN_DIAGONAL * diagonal(&points);
+        let margin = MARGIN_DIAGONAL * size(&points);
         for (p, &c) in points.iter().zip(&carved) {
             // Inside the face's silhouette by more than the window: carved iff in front of the
             // face by the margin. Far outside it: carved.

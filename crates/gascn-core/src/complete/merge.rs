@@ -47,7 +47,8 @@ pub struct Merged {
 /// 2 %): 11.98 / 0.619; compact objects 9.64 / 0.688 → 9.43 / 0.710 at 3. Now 3.
 pub const COVERED_SPACINGS: f64 = 3.0;
 
-/// The least default merge radius, as a fraction of the prediction's bounding-box diagonal.
+/// The least default merge radius, as a fraction of the prediction's size (its bounding-box
+/// diagonal without its stray points, [`SIZE_QUANTILE`]).
 ///
 /// 16,384 points on a thin tool are so dense that a few spacings is a narrow band, yet the
 /// prediction around the scanned blade or handle is as blurred as anywhere. On the validation
@@ -80,7 +81,7 @@ pub const COVERED_DIAGONAL: f64 = 0.015;
 /// (2 × 90 %: 11.60 / 0.644 with real objects 15.49 / 0.581; 2.5 × 90 %: 11.58 / 0.641).
 pub const FIT_SPREAD: f64 = 2.0;
 
-/// The misfit's band is at most this fraction of the prediction's diagonal: a scan that lies
+/// The misfit's band is at most this fraction of the prediction's size ([`SIZE_QUANTILE`]): a scan that lies
 /// wholly away from the prediction (another object, another frame) hands over nothing rather
 /// than everything. On the cross-protocol set (session 12) [`FIT_SPREAD`] × the misfit was
 /// 2.1 % of the diagonal at the median view, 3.9 % at the 90th percentile and 10.3 % at most.
@@ -92,7 +93,7 @@ pub const FIT_MAX_DIAGONAL: f64 = 0.1;
 pub const FIT_QUANTILE: f64 = 0.95;
 
 /// A scan is sparse when its median point spacing exceeds this fraction of the prediction's
-/// bounding-box diagonal; see [`SPARSE_REFILL`].
+/// size ([`SIZE_QUANTILE`]); see [`SPARSE_REFILL`].
 pub const SPARSE_SPACING_DIAGONAL: f64 = 0.008;
 
 /// With the default radius and a sparse scan, at most this many predicted points per scan
@@ -116,9 +117,10 @@ pub const SPARSE_REFILL: usize = 8;
 /// the scan occupies, not over its points (a seeded choice per voxel, [`crate::subsample::spread_evenly`];
 /// with repetition only when the scan has fewer points than are needed).
 /// `radius = None` uses [`COVERED_SPACINGS`] × the median spacing of the prediction (its
-/// distance to its nearest predicted neighbour), [`COVERED_DIAGONAL`] × the prediction's
-/// bounding-box diagonal or [`FIT_SPREAD`] × the scan's misfit to the prediction (at most
-/// [`FIT_MAX_DIAGONAL`] × the diagonal), whichever is largest; and when the scan is sparse
+/// distance to its nearest predicted neighbour), [`COVERED_DIAGONAL`] × the prediction's size
+/// (its bounding-box diagonal without its stray points, [`SIZE_QUANTILE`]) or [`FIT_SPREAD`] ×
+/// the scan's misfit to the prediction (at most [`FIT_MAX_DIAGONAL`] × the size), whichever is
+/// largest; and when the scan is sparse
 /// ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most [`SPARSE_REFILL`] predicted points per
 /// scan point, the ones nearest to it. Points flagged in `carved` (free space the camera saw
 /// empty, [`super::carve::free_space`]) are dropped and refilled the same way. Deterministic
@@ -170,7 +172,7 @@ pub fn merge_observed(
             ))
         }
         None => {
-            let diag = diagonal(fine);
+            let diag = size(fine);
             let (spacing, misfit) = spacing_and_misfit(fine, scan)?;
             (COVERED_SPACINGS * spacing)
                 .max(COVERED_DIAGONAL * diag)
@@ -180,7 +182,7 @@ pub fn merge_observed(
     let mut seen = within_radius(fine, scan, radius)?;
     let limit = SPARSE_REFILL.saturating_mul(scan.len());
     if radius_default && seen.iter().filter(|&&s| s).count() > limit {
-        let sparse = median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * diagonal(fine);
+        let sparse = median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * size(fine);
         if sparse {
             keep_nearest_seen(&mut seen, fine, scan, limit)?;
         }
@@ -246,13 +248,42 @@ fn bounds(cloud: &[Point3]) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-/// The length of `cloud`'s axis-aligned bounding-box diagonal (0 for an empty cloud).
-pub(super) fn diagonal(cloud: &[Point3]) -> f64 {
+/// The fraction of a prediction's points cut from each end of each axis before its size is
+/// measured ([`size`]).
+///
+/// A completion's bounding box is decided by its few farthest points, and a stray spray of a
+/// few dozen points can make it several times the object: on the validation split (686 views,
+/// session 15, the session-14 weights) a quarter of the raw outputs' boxes were more than 1.5
+/// × the true object's diagonal (p90 2.6 ×; between the 1 % and 99 % quantiles: p90 1.04 ×,
+/// at most 1.3 ×). Every size-relative setting of the merge (its floor, the misfit's cap, the
+/// sparse test) and of the free-space carving's margin then grew with the spray: on a plate
+/// the floor of 1.5 % became 5–7 % of the plate, wider than its rim is high, and the merge
+/// handed 96–98 % of the prediction to the scan, the unseen underside included (F@1 % diag of
+/// such views 0.68–0.96 raw, 0.11–0.63 delivered). Measured with the quantile box instead
+/// (a numpy twin of this merge, the same views; the settings otherwise unchanged, since a floor
+/// of 2–3 % was worse): CD-L1/diag ×1e3 / F@1 % diag 11.34 / 0.645 → 11.27 / 0.654, flat
+/// objects 14.19 / 0.590 → 13.17 / 0.655 (plates 13.44 / 0.627 → 11.82 / 0.722), thin tools
+/// 9.03 / 0.715 → 9.16 / 0.728, the six real-object views 16.02 → 17.14.
+pub const SIZE_QUANTILE: f64 = 0.01;
+
+/// The size of a prediction that its stray points do not decide: the diagonal of the box
+/// between the [`SIZE_QUANTILE`] and 1 − [`SIZE_QUANTILE`] quantiles of its coordinates, per
+/// axis (0 for an empty cloud). In the cloud's units.
+pub(super) fn size(cloud: &[Point3]) -> f64 {
     if cloud.is_empty() {
         return 0.0;
     }
-    let (lo, hi) = bounds(cloud);
-    (0..3).map(|d| (hi[d] - lo[d]).powi(2)).sum::<f64>().sqrt()
+    let mut axis = vec![0f64; cloud.len()];
+    (0..3)
+        .map(|d| {
+            for (a, p) in axis.iter_mut().zip(cloud) {
+                *a = f64::from(p[d]);
+            }
+            let hi = quantile(&mut axis, 1.0 - SIZE_QUANTILE);
+            (hi - quantile(&mut axis, SIZE_QUANTILE)).powi(2)
+        })
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// Whether each query has a target point within `radius` (Euclidean, in f64, inclusive).
@@ -439,18 +470,72 @@ mod tests {
     /// sets the band the scan takes over.
     #[test]
     fn dense_thin_parts_use_the_diagonal_floor() {
-        // 4,001 points on a unit segment (spacing 2.5e-4, diagonal 1: radius 0.015, not 7.5e-4).
+        // 4,001 points on a unit segment (spacing 2.5e-4; size 0.98, between its 1 % and 99 %
+        // quantiles: radius 0.0147, not 7.5e-4).
         let fine: Vec<Point3> = (0..=4000).map(|i| [i as f32 / 4000.0, 0.0, 0.0]).collect();
         // The scan saw the left half, 0.005 to the side (a misfit below the floor): within r
         // of x ≤ 0.5 + √(r² − 0.005²).
         let scan: Vec<Point3> = (0..=500).map(|i| [i as f32 / 1000.0, 0.005, 0.0]).collect();
         let m = merge_observed(&fine, None, &scan, None, None, 1).unwrap();
-        let r = COVERED_DIAGONAL as f32;
+        let r = (COVERED_DIAGONAL * size(&fine)) as f32;
+        assert!((size(&fine) - 0.98).abs() < 1e-6);
         assert!(r > FIT_SPREAD as f32 * 0.005 && r > COVERED_SPACINGS as f32 * 2.5e-4);
         let reach = 0.5 + (r * r - 0.005 * 0.005).sqrt();
         let want = fine.iter().filter(|p| p[0] > reach + 1e-4).count();
         assert!(m.predicted.abs_diff(want) <= 1, "{} vs {want}", m.predicted);
         assert!(m.points[..m.predicted].iter().all(|p| p[0] > reach - 1e-4));
+    }
+
+    /// A spray of stray points far from the object (under SIZE_QUANTILE of the prediction)
+    /// neither widens the band nor is handed to the scan: the segment of
+    /// `dense_thin_parts_use_the_diagonal_floor` merges as it does without them, though its
+    /// bounding box is now 20 × longer.
+    #[test]
+    fn stray_points_do_not_widen_the_band() {
+        let segment: Vec<Point3> = (0..=4000).map(|i| [i as f32 / 4000.0, 0.0, 0.0]).collect();
+        let scan: Vec<Point3> = (0..=500).map(|i| [i as f32 / 1000.0, 0.005, 0.0]).collect();
+        let mut fine = segment.clone();
+        fine.extend((0..20).map(|i| [0.5, 0.0, 10.0 + i as f32 * 0.5]));
+        fine.extend((0..20).map(|i| [0.5, -10.0 - i as f32 * 0.5, 0.0]));
+        let (lo, hi) = bounds(&fine);
+        assert!(hi[1] - lo[1] > 19.0 && hi[2] - lo[2] > 19.0);
+        assert!((size(&fine) - size(&segment)).abs() < 1e-3);
+        let clean = merge_observed(&segment, None, &scan, None, None, 1).unwrap();
+        let with = merge_observed(&fine, None, &scan, None, None, 1).unwrap();
+        assert_eq!(with.predicted, clean.predicted + 40);
+        assert_eq!(
+            with.points[..clean.predicted],
+            clean.points[..clean.predicted]
+        );
+    }
+
+    /// `size` against a sort: the box between the quantiles' ranks, per axis.
+    #[test]
+    fn size_matches_sorted_quantiles() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in [1usize, 2, 7, 1000, 16_384] {
+            let cloud: Vec<Point3> = (0..n)
+                .map(|_| {
+                    [
+                        rng.random_range(-1.0f32..1.0),
+                        rng.random_range(0.0f32..3.0),
+                        0.5,
+                    ]
+                })
+                .collect();
+            let want = (0..3)
+                .map(|d| {
+                    let mut x: Vec<f64> = cloud.iter().map(|p| f64::from(p[d])).collect();
+                    x.sort_by(f64::total_cmp);
+                    let at = |q: f64| x[((n - 1) as f64 * q).round() as usize];
+                    (at(1.0 - SIZE_QUANTILE) - at(SIZE_QUANTILE)).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert_eq!(size(&cloud), want, "{n} points");
+        }
+        assert_eq!(size(&[]), 0.0);
     }
 
     /// A prediction that missed the seen surface: the band widens to FIT_SPREAD × the misfit,

@@ -263,7 +263,12 @@ fn bounds(cloud: &[Point3]) -> ([f64; 3], [f64; 3]) {
 /// (a numpy twin of this merge, the same views; the settings otherwise unchanged, since a floor
 /// of 2–3 % was worse): CD-L1/diag ×1e3 / F@1 % diag 11.34 / 0.645 → 11.27 / 0.654, flat
 /// objects 14.19 / 0.590 → 13.17 / 0.655 (plates 13.44 / 0.627 → 11.82 / 0.722), thin tools
-/// 9.03 / 0.715 → 9.16 / 0.728, the six real-object views 16.02 → 17.14.
+/// 9.03 / 0.715 → 9.16 / 0.728, the six real-object views 16.02 → 17.14. In Rust: 11.30 /
+/// 0.648 → 11.22 / 0.657 (flat 14.13 / 0.594 → 13.11 / 0.658). Then once on the held-out
+/// cross-protocol set (`out/xp-s15-size` against `out/xp-s14`, the same weights): delivered
+/// 10.89 / 0.660 → 10.92 / 0.665, the F-score better in every group and the CD level but for
+/// thin tools (8.68 → 8.87) and the real YCB objects (14.11 → 14.27), whose sprays had bought
+/// them a wider band; with the camera known 10.28 / 0.667 → 10.24 / 0.674.
 pub const SIZE_QUANTILE: f64 = 0.01;
 
 /// The size of a prediction that its stray points do not decide: the diagonal of the box

@@ -179,17 +179,6 @@ pub fn free_space(points: &[Point3], scan: &[Point3], camera: [f64; 3]) -> Resul
 /// and compact objects' true points (flat objects 14.39 → 15.9 at 0.12).
 pub const PLANAR_RATIO: f64 = 0.08;
 
-/// ... and its thinnest extent is at most this fraction of its middle one. A stick-like scan
-/// (a handle, a utensil seen end-on or edge-on, a sliver of a plate's rim) passes
-/// [`PLANAR_RATIO`] but has no plane of its own: its principal plane is any plane through its
-/// axis, and the object around it need not lie in it. On the validation split (686 views,
-/// session 15, the session-14 weights; 110 views pass [`PLANAR_RATIO`]) 0.5 took 11 of them out
-/// of the carving: thin tools 8.29 / 0.759 → 8.16 / 0.761 on those 110 views, a sparse
-/// spatula's 183-point scan (extents 0.78 × 0.043 × 0.028) from 21.2 back to its raw 11.3,
-/// nothing else moved by more than 0.01; 0.42 and below also ungated flat scans of tools
-/// (tools 7.78 → 7.98–8.05) for one plate's rim.
-pub const PLANE_RATIO: f64 = 0.5;
-
 /// A predicted point is off the planar scan's footprint when no scan point lies within this
 /// many of the scan's median spacings of it, in the plane...
 pub const SILHOUETTE_SPACINGS: f64 = 6.0;
@@ -199,7 +188,7 @@ pub const SILHOUETTE_SPACINGS: f64 = 6.0;
 /// grazing angles). Both chosen with [`PLANAR_RATIO`] on the validation split.
 pub const SILHOUETTE_DIAGONAL: f64 = 0.04;
 
-/// For a planar scan ([`PLANAR_RATIO`], [`PLANE_RATIO`]): which of `points` lie off the scan's footprint in its
+/// For a planar scan ([`PLANAR_RATIO`]): which of `points` lie off the scan's footprint in its
 /// own plane (`true` = carved, as [`free_space`]); `None` when the scan is not planar (or has
 /// fewer than 3 points), and nothing is carved. Both clouds in one frame and unit.
 ///
@@ -251,10 +240,7 @@ pub fn planar_silhouette(points: &[Point3], scan: &[Point3]) -> Result<Option<Ve
         let hi = quantile(&mut x, 0.99);
         hi - quantile(&mut x, 0.01)
     });
-    if extents[0] <= f64::MIN_POSITIVE
-        || extents[2] > PLANAR_RATIO * extents[0]
-        || extents[2] > PLANE_RATIO * extents[1]
-    {
+    if extents[0] <= f64::MIN_POSITIVE || extents[2] > PLANAR_RATIO * extents[0] {
         return Ok(None);
     }
     let in_plane = |q: [f64; 3]| [q[0] as f32, q[1] as f32, 0.0];
@@ -460,23 +446,6 @@ mod tests {
             .collect();
         assert_eq!(planar_silhouette(&points, &thick).unwrap(), None);
         assert!(planar_silhouette(&points, &ring[..2]).unwrap().is_none());
-        // A stick, 2.0 long with a 0.06 × 0.04 cross-section: thin enough for PLANAR_RATIO
-        // (0.04 ≤ 8 % of 2.0) but no plane (0.04 > half of 0.06). The same stick flattened
-        // to 0.06 × 0.02 is a plane.
-        let stick = |thick: f32| -> Vec<Point3> {
-            (0..2000)
-                .map(|i| {
-                    let t = i as f32 / 1999.0;
-                    [
-                        2.0 * t,
-                        0.06 * ((i * 7) % 13) as f32 / 12.0,
-                        thick * ((i * 5) % 11) as f32 / 10.0,
-                    ]
-                })
-                .collect()
-        };
-        assert_eq!(planar_silhouette(&points, &stick(0.04)).unwrap(), None);
-        assert!(planar_silhouette(&points, &stick(0.02)).unwrap().is_some());
         assert!(planar_silhouette(&[], &ring).is_err());
         assert!(planar_silhouette(&points, &[[f32::NAN, 0.0, 0.0]; 4]).is_err());
     }

@@ -81,9 +81,9 @@ pub const COVERED_DIAGONAL: f64 = 0.015;
 /// (2 × 90 %: 11.60 / 0.644 with real objects 15.49 / 0.581; 2.5 × 90 %: 11.58 / 0.641).
 pub const FIT_SPREAD: f64 = 2.0;
 
-/// The misfit's band is at most this fraction of the prediction's size ([`SIZE_QUANTILE`]): a scan that lies
-/// wholly away from the prediction (another object, another frame) hands over nothing rather
-/// than everything. On the cross-protocol set (session 12) [`FIT_SPREAD`] × the misfit was
+/// The misfit's band is at most this fraction of the prediction's size ([`SIZE_QUANTILE`]): a
+/// scan that lies wholly away from the prediction (another object, another frame) hands over
+/// nothing rather than everything. On the cross-protocol set (session 12) [`FIT_SPREAD`] × the misfit was
 /// 2.1 % of the diagonal at the median view, 3.9 % at the 90th percentile and 10.3 % at most.
 pub const FIT_MAX_DIAGONAL: f64 = 0.1;
 
@@ -120,9 +120,8 @@ pub const SPARSE_REFILL: usize = 8;
 /// distance to its nearest predicted neighbour), [`COVERED_DIAGONAL`] × the prediction's size
 /// (its bounding-box diagonal without its stray points, [`SIZE_QUANTILE`]) or [`FIT_SPREAD`] ×
 /// the scan's misfit to the prediction (at most [`FIT_MAX_DIAGONAL`] × the size), whichever is
-/// largest; and when the scan is sparse
-/// ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most [`SPARSE_REFILL`] predicted points per
-/// scan point, the ones nearest to it. Points flagged in `carved` (free space the camera saw
+/// largest; and when the scan is sparse ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most
+/// [`SPARSE_REFILL`] predicted points per scan point, the ones nearest to it. Points flagged in `carved` (free space the camera saw
 /// empty, [`super::carve::free_space`]) are dropped and refilled the same way. Deterministic
 /// for a seed.
 ///
@@ -249,7 +248,7 @@ fn bounds(cloud: &[Point3]) -> ([f64; 3], [f64; 3]) {
 }
 
 /// The fraction of a prediction's points cut from each end of each axis before its size is
-/// measured ([`size`]).
+/// measured (the merge's floor and caps and the carving's margin are fractions of that size).
 ///
 /// A completion's bounding box is decided by its few farthest points, and a stray spray of a
 /// few dozen points can make it several times the object: on the validation split (686 views,

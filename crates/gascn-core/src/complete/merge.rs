@@ -83,8 +83,9 @@ pub const FIT_SPREAD: f64 = 2.0;
 
 /// The misfit's band is at most this fraction of the prediction's size ([`SIZE_QUANTILE`]): a
 /// scan that lies wholly away from the prediction (another object, another frame) hands over
-/// nothing rather than everything. On the cross-protocol set (session 12) [`FIT_SPREAD`] × the misfit was
-/// 2.1 % of the diagonal at the median view, 3.9 % at the 90th percentile and 10.3 % at most.
+/// nothing rather than everything. On the cross-protocol set (session 12) [`FIT_SPREAD`] × the
+/// misfit was 2.1 % of the diagonal at the median view, 3.9 % at the 90th percentile and
+/// 10.3 % at most.
 pub const FIT_MAX_DIAGONAL: f64 = 0.1;
 
 /// The quantile of the scan-to-prediction distances that measures the misfit
@@ -114,16 +115,17 @@ pub const SPARSE_REFILL: usize = 8;
 ///
 /// A predicted point is dropped when a scan point lies within `radius` of it (the scan covers
 /// that spot); the dropped count is then refilled with scan points spread evenly over the space
-/// the scan occupies, not over its points (a seeded choice per voxel, [`crate::subsample::spread_evenly`];
-/// with repetition only when the scan has fewer points than are needed).
+/// the scan occupies, not over its points (a seeded choice per voxel,
+/// [`crate::subsample::spread_evenly`]; with repetition only when the scan has fewer points
+/// than are needed).
 /// `radius = None` uses [`COVERED_SPACINGS`] × the median spacing of the prediction (its
 /// distance to its nearest predicted neighbour), [`COVERED_DIAGONAL`] × the prediction's size
 /// (its bounding-box diagonal without its stray points, [`SIZE_QUANTILE`]) or [`FIT_SPREAD`] ×
 /// the scan's misfit to the prediction (at most [`FIT_MAX_DIAGONAL`] × the size), whichever is
 /// largest; and when the scan is sparse ([`SPARSE_SPACING_DIAGONAL`]) it takes over at most
-/// [`SPARSE_REFILL`] predicted points per scan point, the ones nearest to it. Points flagged in `carved` (free space the camera saw
-/// empty, [`super::carve::free_space`]) are dropped and refilled the same way. Deterministic
-/// for a seed.
+/// [`SPARSE_REFILL`] predicted points per scan point, the ones nearest to it. Points flagged in
+/// `carved` (free space the camera saw empty, [`super::carve::free_space`]) are dropped and
+/// refilled the same way. Deterministic for a seed.
 ///
 /// # Shapes
 /// `fine [N, 3]`, `normals [N, 3]` (optional), `scan [S, 3]`, `carved [N]` (optional) →
@@ -160,10 +162,10 @@ pub fn merge_observed(
         }
     }
     // The grid searches (knn::knn, knn::nearest; exact, same ties as the kd-tree): a
-    // per-query kd-tree here cost 20 ms of a 35 ms completion at 16,384 points.
-    let radius_default = radius.is_none();
-    let radius = match radius {
-        Some(r) if r.is_finite() && r > 0.0 => f64::from(r),
+    // per-query kd-tree here cost 20 ms of a 35 ms completion at 16,384 points. With the
+    // default radius the prediction's size comes back too: the sparse test below needs it.
+    let (radius, default_size) = match radius {
+        Some(r) if r.is_finite() && r > 0.0 => (f64::from(r), None),
         Some(r) => {
             return Err(Error::invalid(
                 "radius",
@@ -173,18 +175,22 @@ pub fn merge_observed(
         None => {
             let diag = size(fine);
             let (spacing, misfit) = spacing_and_misfit(fine, scan)?;
-            (COVERED_SPACINGS * spacing)
+            let r = (COVERED_SPACINGS * spacing)
                 .max(COVERED_DIAGONAL * diag)
-                .max((FIT_SPREAD * misfit).min(FIT_MAX_DIAGONAL * diag))
+                .max((FIT_SPREAD * misfit).min(FIT_MAX_DIAGONAL * diag));
+            (r, Some(diag))
         }
     };
     let mut seen = within_radius(fine, scan, radius)?;
     let limit = SPARSE_REFILL.saturating_mul(scan.len());
-    if radius_default && seen.iter().filter(|&&s| s).count() > limit {
-        let sparse = median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * size(fine);
-        if sparse {
-            keep_nearest_seen(&mut seen, fine, scan, limit)?;
+    let sparse = match default_size {
+        Some(diag) if seen.iter().filter(|&&s| s).count() > limit => {
+            median_spacing(scan)? > SPARSE_SPACING_DIAGONAL * diag
         }
+        _ => false,
+    };
+    if sparse {
+        keep_nearest_seen(&mut seen, fine, scan, limit)?;
     }
     if let Some(c) = carved {
         for (s, &c) in seen.iter_mut().zip(c) {

@@ -30,8 +30,9 @@ breakdown by module prefix is the one ``gascn-cli model-info`` prints.
   ``FoldingDecoder`` (``folding.rs``, ``pcn``): the coarse FC, then ``[grid ‖ centre ‖ latent]`` →
   ``folding`` MLP → residual on the repeated coarse point.
 - Two op sequences for the same arithmetic (``--mirror`` selects both Rust choices):
-  ``--act leaky_relu`` (default, ``F.leaky_relu(x, 0.2)``) or ``prelu`` (what ``mlp.rs`` calls:
-  PReLU with a constant one-element weight); ``--globals concat`` (default: the global vectors
+  ``--act leaky_relu`` (default, ``F.leaky_relu(x, 0.2)``: what ``mlp.rs`` calls since session 16,
+  through its C++ shim) or ``prelu`` (what it called before: PReLU with a constant one-element
+  weight); ``--globals concat`` (default: the global vectors
   expanded to every point and ``torch.cat``-ed, as the equations read) or ``split`` (what
   ``Mlp::forward_with_globals`` does: the first layer's weight split by columns,
   ``W_x·x + b`` per point plus ``W_g·g`` once per cloud, broadcast). The defaults are what a
@@ -107,9 +108,9 @@ loads a gascn ``.safetensors`` checkpoint (the parameter names are the same), wh
 the twin comparable with ``profile_step --weights``.
 
 ``--crosscheck CKPT`` completes one cloud with ``gascn-cli complete`` and with the twin holding
-the same weights: fp32 outputs are bit-identical; bf16 ones are bit-identical with
-``--act prelu`` (the Rust kernel: PReLU with a bf16 weight, i.e. slope bf16(0.2) = 0.2002) and
-differ by bf16 rounding with the default ``F.leaky_relu`` (slope 0.2 in fp32).
+the same weights: fp32 and bf16 outputs are bit-identical with ``--mirror`` (``F.leaky_relu``,
+the Rust kernel, and the split first layer); ``--act prelu`` (the Rust kernel before session
+16: PReLU with a bf16 weight, i.e. slope bf16(0.2) = 0.2002) differs by bf16 rounding.
 
 Timed quantities (after ``--warmup`` untimed repetitions; median, p90, min over the repetitions):
 ``train`` = zero_grad + forward + loss (kd-trees included) + backward + ``torch.optim.Adam`` step
@@ -264,15 +265,15 @@ LOG_SIGMA_RANGE = (-10.0, 10.0)  # decoder.rs
 # Building blocks
 # --------------------------------------------------------------------------------------------
 
-ACTIVATION = "leaky_relu"  # or "prelu" (--act): the Rust code's kernel choice
+ACTIVATION = "leaky_relu"  # or "prelu" (--act): the Rust code's kernel, and its old one
 GLOBALS = "concat"  # or "split" (--globals): how [x ‖ g repeated] enters a first layer
 
 
 def leaky(x: torch.Tensor, slope: float) -> torch.Tensor:
     if ACTIVATION == "prelu":
-        # What mlp.rs does: PReLU with a constant one-element weight in x's dtype (so the
-        # slope is bf16(0.2) = 0.2002 in bf16). Autocast lists prelu as a bf16 op; keep it out
-        # so it runs in x's dtype, as in Rust.
+        # What mlp.rs did before session 16: PReLU with a constant one-element weight in x's
+        # dtype (so the slope is bf16(0.2) = 0.2002 in bf16). Autocast lists prelu as a bf16
+        # op; keep it out so it runs in x's dtype, as in Rust.
         with no_autocast():
             return torch.prelu(x, torch.full((1,), slope, dtype=x.dtype))
     return F.leaky_relu(x, slope)
@@ -1088,7 +1089,7 @@ def load_gascn_checkpoint(path: Path):
 
 def crosscheck(args) -> int:
     """Completes one normalised cloud with ``gascn-cli complete --raw`` and with the twin holding
-    the same weights, in fp32 and bf16, the twin both mirroring the Rust op sequence (``prelu``,
+    the same weights, in fp32 and bf16, the twin both mirroring the Rust op sequence (``leaky_relu``,
     ``split``) and in its idiomatic form (``leaky_relu``, ``concat``), and prints the largest
     coordinate differences. Exit 1 when the mirrored fp32 output differs by more than 1e-4."""
     global ACTIVATION, GLOBALS
@@ -1121,7 +1122,7 @@ def crosscheck(args) -> int:
                             "--coarse", str(coarse_f), *raw_flag],
                            check=True, capture_output=True, timeout=300)
             want_c, want_f = np.load(coarse_f), np.load(fine_f)
-            for mode, (act, glob) in (("mirror", ("prelu", "split")),
+            for mode, (act, glob) in (("mirror", ("leaky_relu", "split")),
                                       ("idiomatic", ("leaky_relu", "concat"))):
                 ACTIVATION, GLOBALS = act, glob
                 with torch.inference_mode(), autocast_ctx(precision):
@@ -1168,13 +1169,13 @@ def main(argv=None) -> int:
     ap.add_argument("--knn", choices=["kdtree", "cdist"], default="kdtree",
                     help="how the kNN graphs are built (the loss always uses cKDTree)")
     ap.add_argument("--act", choices=["leaky_relu", "prelu"], default="leaky_relu",
-                    help="LeakyReLU kernel: F.leaky_relu, or PReLU with a constant weight "
-                         "(what the Rust code calls)")
+                    help="LeakyReLU kernel: F.leaky_relu (what the Rust code calls), or PReLU "
+                         "with a constant weight (what it called before session 16)")
     ap.add_argument("--globals", choices=["concat", "split"], default="concat",
                     help="[x ‖ global repeated per point] into a first layer: torch.cat of the "
                          "expanded globals, or Rust's split first layer (W_x·x + W_g·g)")
     ap.add_argument("--mirror", action="store_true",
-                    help="mirror the Rust op sequence: --act prelu --globals split "
+                    help="mirror the Rust op sequence: --act leaky_relu --globals split "
                          "(bit-identical outputs)")
     ap.add_argument("--malloc", choices=["default", "reuse"], default="default",
                     help="glibc heap: as it comes (default), or reuse freed blocks like "
@@ -1206,7 +1207,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     if args.mirror:
-        args.act, args.globals = "prelu", "split"
+        args.act, args.globals = "leaky_relu", "split"
     ACTIVATION = args.act
     GLOBALS = args.globals
     malloc_tuned = reuse_freed_memory() if args.malloc == "reuse" else False

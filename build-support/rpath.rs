@@ -9,7 +9,15 @@
 //! so any wheel built from this tree (`scripts/wheel`, `maturin build`, `pip install .`) finds
 //! libtorch wherever it is installed. Set `GASCN_RPATH_ORIGIN` to another relative path to
 //! change it, or to an empty string for none.
+//!
+//! gascn-core's own build script (`crates/gascn-core/build.rs`) includes this file as a module
+//! and calls [`emit`] beside compiling its C++ shim.
 fn main() {
+    emit();
+}
+
+/// Prints the rpath link arguments.
+pub fn emit() {
     println!("cargo:rerun-if-env-changed=GASCN_RPATH_ORIGIN");
     let origin = match std::env::var("GASCN_RPATH_ORIGIN") {
         Ok(rel) => Some(rel),

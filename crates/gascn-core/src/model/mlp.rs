@@ -8,24 +8,60 @@ use crate::error::Result;
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind, Tensor};
 
-/// LeakyReLU with a chosen negative slope: `x` where `x > 0`, `slope·x` elsewhere.
+/// LeakyReLU with a chosen negative slope: `x` where `x > 0`, `slope·x` elsewhere; any shape,
+/// the same shape and kind out.
 ///
-/// tch's `leaky_relu` fixes the slope at 0.01, so this is libtorch's PReLU with a constant
-/// one-element weight: one fused kernel forward and one backward (the equivalent
-/// `max(x, slope·x)` costs a multiply and a max forward and four passes over the tensor
-/// backward, a quarter of a training step at 16,384 points). Still ~35 ms per `cpu`-preset
-/// step above libtorch's own `leaky_relu(x, slope)` (its backward also computes the weight's
-/// gradient; benches/twin.py --profile), which tch does not expose; `x · mask` with the mask
-/// built without gradient was measured too and is no faster (a cheaper backward, a dearer
-/// forward). In fp32 the values are identical
-/// (both compute `slope·x` by one f32 multiply); in bf16 the slope itself is rounded to bf16
-/// (0.2 → 0.2002), a difference far below bf16's own rounding of the activations.
+/// libtorch's own `leaky_relu(x, slope)`, called through the C++ shim in `csrc/` because tch
+/// binds it only with the slope fixed at 0.01. Its backward is one vectorised elementwise
+/// kernel. The PReLU with a constant one-element weight that stood in for it until session 16
+/// also reduces a weight gradient over the whole tensor, with a scalar kernel in bf16: 9 % of a
+/// `cpu`-preset bf16 training step in `perf`, and 61 ms against 7 for one forward and backward
+/// of a [131,072, 64] bf16 tensor on one thread. Where both are defined the values are the
+/// same in fp32 (one f32 multiply by the slope); in bf16 PReLU rounded the slope itself to bf16
+/// (0.2 → 0.2002), this computes `slope·x` in f32 and rounds the product once.
 ///
 /// # Errors
-/// [`crate::Error::Torch`] from libtorch.
+/// [`crate::Error::Torch`] from libtorch (the C++ exception's message).
 pub fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
-    let w = Tensor::f_full([1], negative_slope, (x.kind(), x.device()))?;
-    Ok(x.f_prelu(&w)?)
+    shim::leaky_relu(x, negative_slope)
+}
+
+/// The FFI to `csrc/leaky_relu.cpp` (compiled by `build.rs`).
+mod shim {
+    use crate::error::Result;
+    use std::ffi::{c_char, c_void, CStr};
+    use tch::{TchError, Tensor};
+
+    extern "C" {
+        fn gascn_leaky_relu(
+            x: *const c_void,
+            negative_slope: f64,
+            error: *mut *mut c_char,
+        ) -> *mut c_void;
+        fn gascn_free_error(error: *mut c_char);
+    }
+
+    pub(super) fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
+        let mut error: *mut c_char = std::ptr::null_mut();
+        // SAFETY: `x.as_ptr()` is a live `at::Tensor*` for the call (tch's handle type); the
+        // shim returns either a new heap `at::Tensor*`, which `Tensor::from_ptr` takes
+        // ownership of (tch frees it with `delete` on drop, as for its own results), or null
+        // with `error` set to a `strdup`ed message that we free here.
+        unsafe {
+            let out = gascn_leaky_relu(x.as_ptr().cast(), negative_slope, &mut error);
+            if out.is_null() {
+                let message = if error.is_null() {
+                    "leaky_relu failed".to_owned()
+                } else {
+                    let m = CStr::from_ptr(error).to_string_lossy().into_owned();
+                    gascn_free_error(error);
+                    m
+                };
+                return Err(TchError::Torch(message).into());
+            }
+            Ok(Tensor::from_ptr(out.cast()))
+        }
+    }
 }
 
 /// Configuration of an [`Mlp`].
@@ -322,6 +358,34 @@ mod tests {
         leaky_relu(&x, 0.2).unwrap().sum(Kind::Float).backward();
         let g = Vec::<f32>::try_from(&x.grad()).unwrap();
         assert_eq!(g, [0.2, 0.2, 1.0, 1.0]);
+    }
+
+    /// The shim against the PReLU with a constant weight that it replaced: the same values and
+    /// the same input gradient for an arbitrary upstream gradient, in fp32.
+    #[test]
+    fn leaky_relu_matches_prelu_forward_and_backward() {
+        let x = test_tensor(&[3, 50, 64], 5, true)
+            .to_kind(Kind::Float)
+            .set_requires_grad(true);
+        let up = test_tensor(&[3, 50, 64], 6, true).to_kind(Kind::Float);
+        let y = leaky_relu(&x, 0.2).unwrap();
+        (&y * &up).sum(Kind::Float).backward();
+        let g_shim = x.grad().copy();
+        let _ = x.grad().zero_();
+        let w = Tensor::full([1], 0.2, (Kind::Float, Device::Cpu));
+        let y_prelu = x.prelu(&w);
+        (&y_prelu * &up).sum(Kind::Float).backward();
+        assert!(y.equal(&y_prelu));
+        assert!(g_shim.equal(&x.grad()));
+    }
+
+    /// libtorch's error comes back as an `Err` with its message, not a crash: leaky_relu is
+    /// not defined for integer tensors.
+    #[test]
+    fn leaky_relu_reports_libtorch_errors() {
+        let x = Tensor::from_slice(&[-2i64, 3]);
+        let err = leaky_relu(&x, 0.2).unwrap_err().to_string();
+        assert!(err.contains("leaky_relu") || err.contains("Long"), "{err}");
     }
 
     /// The split first layer against the concatenated input it stands for, values and

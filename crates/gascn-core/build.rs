@@ -1,6 +1,6 @@
-//! gascn-core's build script: the shared rpath arguments (`build-support/rpath.rs`), and the one
-//! libtorch call that tch does not bind, compiled from `csrc/` against the same libtorch headers
-//! torch-sys builds its own wrapper with.
+//! gascn-core's build script: the shared rpath arguments (`build-support/rpath.rs`), and the
+//! libtorch calls that tch does not bind (`csrc/shim.cpp`, used through `src/shim.rs`), compiled
+//! against the same libtorch headers torch-sys builds its own wrapper with.
 //!
 //! torch-sys (`links = "tch"`) exports its library folder as `DEP_TCH_LIBTORCH_LIB`; the
 //! headers sit beside it in `include/` (a libtorch download and the `torch` wheel alike). The
@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 fn main() {
     rpath::emit();
-    println!("cargo:rerun-if-changed=csrc/leaky_relu.cpp");
+    println!("cargo:rerun-if-changed=csrc/shim.cpp");
     println!("cargo:rerun-if-env-changed=LIBTORCH_CXX11_ABI");
     let lib = PathBuf::from(
         std::env::var("DEP_TCH_LIBTORCH_LIB")
@@ -31,6 +31,6 @@ fn main() {
         .flag(root.join("include"))
         .define("_GLIBCXX_USE_CXX11_ABI", abi.as_str())
         .define("GLOG_USE_GLOG_EXPORT", None)
-        .file("csrc/leaky_relu.cpp")
+        .file("csrc/shim.cpp")
         .compile("gascn_shim");
 }

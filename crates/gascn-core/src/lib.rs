@@ -51,6 +51,7 @@ pub mod registration;
 pub mod render;
 pub mod seed;
 pub mod shapes;
+mod shim;
 pub mod subsample;
 mod test_hook;
 pub mod train;

@@ -23,45 +23,7 @@ use tch::{nn, Kind, Tensor};
 /// # Errors
 /// [`crate::Error::Torch`] from libtorch (the C++ exception's message).
 pub fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
-    shim::leaky_relu(x, negative_slope)
-}
-
-/// The FFI to `csrc/leaky_relu.cpp` (compiled by `build.rs`).
-mod shim {
-    use crate::error::Result;
-    use std::ffi::{c_char, c_void, CStr};
-    use tch::{TchError, Tensor};
-
-    extern "C" {
-        fn gascn_leaky_relu(
-            x: *const c_void,
-            negative_slope: f64,
-            error: *mut *mut c_char,
-        ) -> *mut c_void;
-        fn gascn_free_error(error: *mut c_char);
-    }
-
-    pub(super) fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
-        let mut error: *mut c_char = std::ptr::null_mut();
-        // SAFETY: `x.as_ptr()` is a live `at::Tensor*` for the call (tch's handle type); the
-        // shim returns either a new heap `at::Tensor*`, which `Tensor::from_ptr` takes
-        // ownership of (tch frees it with `delete` on drop, as for its own results), or null
-        // with `error` set to a `strdup`ed message that we free here.
-        unsafe {
-            let out = gascn_leaky_relu(x.as_ptr().cast(), negative_slope, &mut error);
-            if out.is_null() {
-                let message = if error.is_null() {
-                    "leaky_relu failed".to_owned()
-                } else {
-                    let m = CStr::from_ptr(error).to_string_lossy().into_owned();
-                    gascn_free_error(error);
-                    m
-                };
-                return Err(TchError::Torch(message).into());
-            }
-            Ok(Tensor::from_ptr(out.cast()))
-        }
-    }
+    crate::shim::leaky_relu(x, negative_slope)
 }
 
 /// Configuration of an [`Mlp`].

@@ -2,8 +2,8 @@
 //! trainer saves them for an exact resume (tch's optimiser keeps them private), and the
 //! benchmarks time the very same update.
 
-use crate::error::Result;
-use tch::Tensor;
+use crate::error::{Error, Result};
+use tch::{Kind, Tensor};
 
 /// Adam's constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,10 +28,20 @@ pub fn zero_moments(params: &[Tensor]) -> Result<Vec<(Tensor, Tensor)>> {
 }
 
 /// One Adam update of every parameter that has a gradient, in place: `step` is the number of
-/// this update (≥ 1, for the bias corrections), `lr` the learning rate.
+/// this update (≥ 1, for the bias corrections), `lr` the learning rate. Parameters, gradients
+/// and moments are fp32 (the trainer's master weights).
+///
+/// libtorch's fused CPU kernel (`_fused_adam_`, through `crate::shim`): one pass over each
+/// parameter, its gradient and both moments. Written as tensor ops, the same update took ~14
+/// passes and as many temporaries (18–25 ms of a `cpu`-preset step for its 5.1M parameters,
+/// against ~3–4 ms fused). It computes `√v / √(1 − β₂ᵗ) + ε` where the op sequence computed
+/// `√(v / (1 − β₂ᵗ)) + ε`: the same update up to rounding (the test below holds it to the op
+/// sequence).
 ///
 /// # Errors
-/// [`crate::Error::Torch`] from libtorch.
+/// [`crate::Error::InvalidArgument`] when a parameter, its gradient and its moments differ in
+/// shape, are not fp32 or not contiguous (the kernel walks the four buffers side by side and
+/// checks none of this itself); [`crate::Error::Torch`] from libtorch.
 pub fn adam_step<'a>(
     params: impl IntoIterator<Item = &'a mut Tensor>,
     moments: &mut [(Tensor, Tensor)],
@@ -39,29 +49,47 @@ pub fn adam_step<'a>(
     cfg: &AdamConfig,
     step: u64,
 ) -> Result<()> {
-    let AdamConfig {
-        beta1: b1,
-        beta2: b2,
-        eps,
-    } = *cfg;
-    let t = i32::try_from(step).unwrap_or(i32::MAX);
-    let bc1 = 1.0 - b1.powi(t);
-    let bc2 = 1.0 - b2.powi(t);
-    tch::no_grad(|| -> Result<()> {
-        for (p, (m, v)) in params.into_iter().zip(moments.iter_mut()) {
-            let g = p.grad();
-            if !g.defined() {
-                continue;
-            }
-            let _ = m.f_mul_scalar_(b1)?;
-            let _ = m.f_add_(&g.f_mul_scalar(1.0 - b1)?)?;
-            let _ = v.f_mul_scalar_(b2)?;
-            let _ = v.f_add_(&g.f_mul(&g)?.f_mul_scalar(1.0 - b2)?)?;
-            let denom = v.f_div_scalar(bc2)?.f_sqrt()?.f_add_scalar(eps)?;
-            let update = m.f_div(&denom)?.f_mul_scalar(lr / bc1)?;
-            let _ = p.f_sub_(&update)?;
+    let (mut p, mut g, mut m, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (param, (m1, m2)) in params.into_iter().zip(moments.iter()) {
+        let grad = param.grad();
+        if !grad.defined() {
+            continue;
         }
-        Ok(())
+        let shape = param.size();
+        for (what, t) in [
+            ("gradient", &grad),
+            ("first moment", m1),
+            ("second moment", m2),
+        ] {
+            if t.size() != shape {
+                return Err(Error::invalid(
+                    "adam moments",
+                    format!(
+                        "a parameter of shape {shape:?} has a {what} of shape {:?}",
+                        t.size()
+                    ),
+                ));
+            }
+        }
+        for t in [&*param, &grad, m1, m2] {
+            if t.kind() != Kind::Float || !t.is_contiguous() {
+                return Err(Error::invalid(
+                    "adam parameters",
+                    format!(
+                        "the fused update wants contiguous fp32 tensors, got {:?} (contiguous: {})",
+                        t.kind(),
+                        t.is_contiguous()
+                    ),
+                ));
+            }
+        }
+        p.push(&*param);
+        g.push(grad);
+        m.push(m1);
+        v.push(m2);
+    }
+    tch::no_grad(|| {
+        crate::shim::fused_adam(&p, &g, &m, &v, step, lr, cfg.beta1, cfg.beta2, cfg.eps)
     })
 }
 
@@ -90,5 +118,94 @@ mod tests {
             }
         }
         assert!((x[0].double_value(&[0]) - 3.0).abs() < 1e-2);
+    }
+
+    /// Adam written as tensor ops, the reference the fused kernel is held to.
+    fn reference_step(
+        p: &mut Tensor,
+        g: &Tensor,
+        m: &mut Tensor,
+        v: &mut Tensor,
+        lr: f64,
+        cfg: &AdamConfig,
+        step: i32,
+    ) {
+        let (b1, b2) = (cfg.beta1, cfg.beta2);
+        let (bc1, bc2) = (1.0 - b1.powi(step), 1.0 - b2.powi(step));
+        tch::no_grad(|| {
+            *m = &*m * b1 + g * (1.0 - b1);
+            *v = &*v * b2 + g * g * (1.0 - b2);
+            let denom = (&*v / bc2).sqrt() + cfg.eps;
+            let _ = p.f_sub_(&(&*m / denom * (lr / bc1))).unwrap();
+        });
+    }
+
+    /// Twenty updates of three parameters of different shapes (one without a gradient, which
+    /// must not move) against the op sequence, to rounding.
+    #[test]
+    fn fused_update_matches_the_op_sequence() {
+        use crate::model::init::test_tensor;
+        let cfg = AdamConfig {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        };
+        let shapes: [&[i64]; 3] = [&[7, 5], &[300], &[2, 3, 4]];
+        let mut params: Vec<Tensor> = shapes
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                test_tensor(s, i as u64, true)
+                    .to_kind(Kind::Float)
+                    .set_requires_grad(true)
+            })
+            .collect();
+        let mut reference: Vec<Tensor> = params.iter().map(|p| p.detach().copy()).collect();
+        let initial: Vec<Tensor> = params.iter().map(|p| p.detach().copy()).collect();
+        let mut moments = zero_moments(&params).unwrap();
+        let mut ref_moments = zero_moments(&reference).unwrap();
+        for step in 1..=20u64 {
+            let grads: Vec<Tensor> = shapes
+                .iter()
+                .enumerate()
+                .map(|(i, s)| test_tensor(s, 100 * step + i as u64, true).to_kind(Kind::Float))
+                .collect();
+            for (i, p) in params.iter_mut().enumerate() {
+                p.zero_grad();
+                if i != 1 {
+                    (&*p * &grads[i]).sum(Kind::Float).backward();
+                }
+            }
+            adam_step(params.iter_mut(), &mut moments, 1e-2, &cfg, step).unwrap();
+            for i in [0, 2] {
+                let (m, v) = &mut ref_moments[i];
+                reference_step(&mut reference[i], &grads[i], m, v, 1e-2, &cfg, step as i32);
+            }
+        }
+        for i in [0, 2] {
+            let diff = (&params[i] - &reference[i]).abs().max().double_value(&[]);
+            assert!(diff < 1e-5, "parameter {i}: {diff}");
+            assert!(!params[i].equal(&initial[i]), "parameter {i} did not move");
+        }
+        // No gradient, no update.
+        assert!(params[1].equal(&reference[1]));
+    }
+
+    /// Moments of the wrong shape are refused before the kernel, which would walk past their
+    /// end.
+    #[test]
+    fn mismatched_moments_are_an_error() {
+        let cfg = AdamConfig {
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        };
+        let mut x = [Tensor::zeros([4], (Kind::Float, Device::Cpu)).set_requires_grad(true)];
+        (&x[0] * 2.0).sum(Kind::Float).backward();
+        let mut m = vec![(
+            Tensor::zeros([3], (Kind::Float, Device::Cpu)),
+            Tensor::zeros([3], (Kind::Float, Device::Cpu)),
+        )];
+        assert!(adam_step(x.iter_mut(), &mut m, 0.1, &cfg, 1).is_err());
     }
 }

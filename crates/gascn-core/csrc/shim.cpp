@@ -53,12 +53,17 @@ void* gascn_leaky_relu(const void* x, double negative_slope, char** error) {
 int gascn_fused_adam(void* const* params, void* const* grads, void* const* exp_avgs,
                      void* const* exp_avg_sqs, size_t n, double step, double lr, double beta1,
                      double beta2, double eps, char** error) {
+    if (n == 0) {
+        return 0;
+    }
     try {
         auto p = tensors(params, n), g = tensors(grads, n), m = tensors(exp_avgs, n),
              v = tensors(exp_avg_sqs, n);
         // The kernel reads each parameter's step count from a tensor (PyTorch's optimiser
-        // increments them before the call); one read-only tensor serves them all.
-        std::vector<at::Tensor> steps(n, at::scalar_tensor(step, at::kFloat));
+        // increments them before the call); one read-only tensor serves them all, on the
+        // parameters' device (the CUDA kernel reads it there, the CPU one on the host).
+        auto options = at::TensorOptions().dtype(at::kFloat).device(p[0].device());
+        std::vector<at::Tensor> steps(n, at::scalar_tensor(step, options));
         at::_fused_adam_(p, g, m, v, /*max_exp_avg_sqs=*/{}, steps, lr, beta1, beta2,
                          /*weight_decay=*/0.0, eps, /*amsgrad=*/false, /*maximize=*/false);
         return 0;

@@ -62,6 +62,14 @@ pub(crate) fn leaky_relu(x: &Tensor, negative_slope: f64) -> Result<Tensor> {
     }
 }
 
+/// tch's handles (`at::Tensor*`) of `tensors`, for a call that only borrows them.
+fn handles<'t>(tensors: impl IntoIterator<Item = &'t Tensor>) -> Vec<*mut c_void> {
+    tensors
+        .into_iter()
+        .map(|t| t.as_ptr().cast_mut().cast())
+        .collect()
+}
+
 /// One Adam update in place by libtorch's fused CPU kernel (`at::_fused_adam_`): for each
 /// `(param, grad, exp_avg, exp_avg_sq)`, all four the same shape and fp32, `step` the number of
 /// this update (≥ 1). No weight decay, no AMSGrad.
@@ -82,16 +90,10 @@ pub(crate) fn fused_adam(
     if n == 0 {
         return Ok(());
     }
-    let handles = |ts: &mut dyn Iterator<Item = &Tensor>| -> Vec<*mut c_void> {
-        ts.map(|t| t.as_ptr().cast_mut().cast()).collect()
-    };
-    let (p, g) = (
-        handles(&mut params.iter().copied()),
-        handles(&mut grads.iter()),
-    );
+    let (p, g) = (handles(params.iter().copied()), handles(grads));
     let (m, v) = (
-        handles(&mut exp_avgs.iter().copied()),
-        handles(&mut exp_avg_sqs.iter().copied()),
+        handles(exp_avgs.iter().copied()),
+        handles(exp_avg_sqs.iter().copied()),
     );
     let mut error: *mut c_char = std::ptr::null_mut();
     // SAFETY: four arrays of `n` live `at::Tensor*` handles for the call; the kernel updates

@@ -90,8 +90,9 @@ fn main() -> gascn_core::Result<()> {
         let out = model.decode(&latent)?;
         mark("3 decoder", &mut times);
         let _ = nearest_indices(&out.fine, &gt, NeighbourSearch::Auto)?;
+        mark("4a loss: fine search only (repeated in 4b)", &mut times);
         let _ = nearest_indices(&out.coarse, &gt, NeighbourSearch::Auto)?;
-        mark("4a loss: search only (repeated in 4b)", &mut times);
+        mark("4a loss: coarse search only (repeated in 4b)", &mut times);
         let parts = completion_loss(&out.coarse, &out.fine, &gt, &loss_cfg, 0)?;
         mark("4b loss", &mut times);
         for p in &mut params {

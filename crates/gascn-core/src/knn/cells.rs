@@ -16,7 +16,7 @@ use super::kdtree::{finish_self_row, KdIndex};
 use super::{dist_f64, Nearest, Neighbours};
 use crate::cloud::{bounds, Point3};
 use rayon::prelude::*;
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 use wide::f32x8;
 
 /// Target mean number of points per non-empty cell for a kNN graph, per neighbour wanted: on a
@@ -206,7 +206,7 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
         for &c in chunk {
             let c = c as usize;
             let cc = [c % nx, (c / nx) % ny, c / (nx * ny)];
-            let block = Block::around(&grid, cc, 1);
+            let block = Block::around(&grid, cc, 1, 1);
             cand.gather(&grid, &block);
             for pos in grid.start[c] as usize..grid.start[c + 1] as usize {
                 let q = [grid.xs[pos], grid.ys[pos], grid.zs[pos]];
@@ -245,8 +245,10 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
 }
 
 /// For each query point its nearest target point (ties: the smallest index) through a grid on
-/// `target`, queries grouped by cell; kd-tree fallback for queries the block does not decide
-/// (e.g. far from the target). Inputs are validated.
+/// `target`, queries grouped by super-cell. A query the block does not decide (a prediction
+/// off the target surface) is retried in its group's block widened by rings of cells, and
+/// the few still undecided after [`MAX_RING`] rings (outliers far from the target) go to an
+/// exact brute force or, when many, the kd-tree. Inputs are validated.
 pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     let grid = match choose_grid(target, OCCUPANCY_NEAREST) {
         Some(g) if target.len() > 1 => g,
@@ -279,7 +281,6 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
         .filter(|&c| qstart[c + 1] > qstart[c])
         .map(|c| c as u32)
         .collect();
-    let tree: OnceLock<KdIndex> = OnceLock::new();
     let mut out = Nearest {
         indices: vec![0; n],
         distances: vec![0.0; n],
@@ -288,34 +289,88 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
         idx: out.indices.as_mut_ptr(),
         dist: out.distances.as_mut_ptr(),
     };
+    let undecided: Mutex<Vec<u32>> = Mutex::new(Vec::new());
     let [sx, sy, _] = sdims;
     let work = |chunk: &[u32]| {
         let mut cand = Candidates::default();
+        let mut wider = Candidates::default();
+        let mut left: Vec<u32> = Vec::new();
         for &c in chunk {
             let c = c as usize;
             let first = [c % sx, (c / sx) % sy, c / (sx * sy)].map(|v| v * SUPER);
-            let block = Block::around(&grid, first, SUPER);
+            let block = Block::around(&grid, first, SUPER, 1);
             cand.gather(&grid, &block);
+            // The widest block gathered so far for this group (gathered on its first miss:
+            // misses cluster, where the prediction strays from the target surface together).
+            let mut wide: Option<(usize, Block)> = None;
             for &i in &order[qstart[c] as usize..qstart[c + 1] as usize] {
                 let q = &query[i as usize];
                 let margin = face_distance(&grid, q, &block);
-                let j = match cand.nearest_within(q, margin * margin) {
-                    Some((_, j)) => j,
-                    None => {
-                        let mut list = Vec::with_capacity(2);
-                        tree.get_or_init(|| KdIndex::build_unchecked(target))
-                            .canonical_top(q, 1, &mut list);
-                        list[0].1
-                    }
-                };
-                // SAFETY: each query index occurs exactly once in `order`.
-                unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+                let mut hit = cand.nearest_within(q, margin * margin);
+                while hit.is_none() {
+                    let ring = match &wide {
+                        Some((r, b)) => {
+                            let m = face_distance(&grid, q, b);
+                            hit = wider.nearest_within(q, m * m);
+                            if hit.is_some() || *r == MAX_RING {
+                                break;
+                            }
+                            r + 1
+                        }
+                        None => 2,
+                    };
+                    let b = Block::around(&grid, first, SUPER, ring);
+                    wider.gather(&grid, &b);
+                    wide = Some((ring, b));
+                }
+                match hit {
+                    // SAFETY: each query index occurs exactly once in `order`.
+                    Some((_, j)) => unsafe {
+                        slots.set(i as usize, j, dist_f64(q, &target[j as usize]))
+                    },
+                    None => left.push(i),
+                }
             }
+        }
+        if !left.is_empty() {
+            undecided
+                .lock()
+                .expect("no task panics holding the lock")
+                .extend(left);
         }
     };
     run_chunks(&cells, n, 512, work);
+    let mut left = undecided.into_inner().expect("no task panicked");
+    left.sort_unstable(); // deterministic order (the answers do not depend on it)
+    if left.len() <= BRUTE_UNDECIDED {
+        // A few far outliers: scanning every target point costs less than building a tree.
+        let mut all = Candidates::default();
+        all.gather(&grid, &Block::whole(&grid));
+        left.retain(|&i| {
+            let q = &query[i as usize];
+            // None only when every squared distance overflows f32: the kd-tree decides those.
+            let Some((_, j)) = all.nearest_within(q, f32::INFINITY) else {
+                return true;
+            };
+            // SAFETY: `left` holds each undecided query once, and no task runs any more.
+            unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+            false
+        });
+    }
+    if !left.is_empty() {
+        let queries: Vec<Point3> = left.iter().map(|&i| query[i as usize]).collect();
+        let found = KdIndex::build_unchecked(target).nearest_unchecked(&queries);
+        for (k, &i) in left.iter().enumerate() {
+            // SAFETY: as above.
+            unsafe { slots.set(i as usize, found.indices[k], found.distances[k]) };
+        }
+    }
     out
 }
+
+/// At most this many queries left undecided by the widest block are answered by scanning all
+/// target points (~2 µs each at 16k points) rather than by building a kd-tree (~1–2 ms).
+const BRUTE_UNDECIDED: usize = 256;
 
 /// Below this many queries the work runs on the calling thread: waking the pool costs more
 /// (tens of µs on a VM) than it saves.
@@ -389,11 +444,20 @@ impl Block {
         }
     }
 
-    /// The cells `first..first + span` per axis plus one ring around them, clipped to the grid.
-    fn around(g: &Grid, first: [usize; 3], span: usize) -> Block {
+    /// Every cell of the grid.
+    fn whole(g: &Grid) -> Block {
         Block {
-            lo: first.map(|c| c.saturating_sub(1)),
-            hi: [0, 1, 2].map(|d| (first[d] + span).min(g.dims[d] - 1)),
+            lo: [0; 3],
+            hi: g.dims.map(|d| d - 1),
+        }
+    }
+
+    /// The cells `first..first + span` per axis plus `ring` rings around them, clipped to the
+    /// grid.
+    fn around(g: &Grid, first: [usize; 3], span: usize, ring: usize) -> Block {
+        Block {
+            lo: first.map(|c| c.saturating_sub(ring)),
+            hi: [0, 1, 2].map(|d| (first[d] + span - 1 + ring).min(g.dims[d] - 1)),
         }
     }
 }

@@ -303,6 +303,39 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
 }
 
 #[test]
+fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
+    // A prediction-like cloud: the target a sampled sphere, the queries near it at several
+    // offsets (decided by the first block, by wider rings, or left undecided), plus far
+    // outliers, few (answered by scanning every point) or many (answered by the kd-tree).
+    let sphere: Vec<Point3> = random_cloud(4000, 70, 2.0)
+        .iter()
+        .map(|p| {
+            let c = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
+            let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
+            c.map(|v| v / l)
+        })
+        .collect();
+    let near: Vec<Point3> = sphere
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p.map(|v| v * (1.0 + 0.02 * (i % 7) as f32 - 0.06)))
+        .collect();
+    for far_count in [10, 600] {
+        let mut query = near.clone();
+        query.extend(
+            random_cloud(far_count, 71, 1.0)
+                .iter()
+                .map(|p| p.map(|v| v * 10.0 + 3.0)),
+        );
+        assert_eq!(
+            nearest(&query, &sphere).unwrap(),
+            brute::nearest(&query, &sphere),
+            "{far_count} far queries"
+        );
+    }
+}
+
+#[test]
 fn kd_tree_fallback_keeps_the_smallest_index_among_exact_ties() {
     // A shuffled integer lattice (with duplicates) and queries far above it on half-integer
     // columns, each twice: their nearest points tie exactly, and far from the grid the kd-tree

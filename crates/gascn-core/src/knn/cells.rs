@@ -369,7 +369,9 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
 }
 
 /// At most this many queries left undecided by the widest block are answered by scanning all
-/// target points (~2 µs each at 16k points) rather than by building a kd-tree (~1–2 ms).
+/// target points, one SIMD pass each, rather than by building a kd-tree over the target for
+/// them. The count is an estimate of where the two cost the same (a scan of 16k points takes
+/// microseconds, a tree over them about a millisecond), not a tuned value.
 const BRUTE_UNDECIDED: usize = 256;
 
 /// Below this many queries the work runs on the calling thread: waking the pool costs more

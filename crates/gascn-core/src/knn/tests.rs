@@ -304,9 +304,10 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
 
 #[test]
 fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
-    // A prediction-like cloud: the target a sampled sphere, the queries near it at several
-    // offsets (decided by the first block, by wider rings, or left undecided), plus far
-    // outliers, few (answered by scanning every point) or many (answered by the kd-tree).
+    // A prediction-like cloud: the target a sampled unit sphere (grid cells ~0.08), the
+    // queries on it and up to 0.24 off it (decided by the first block, the block widened by
+    // one ring and by two, or left undecided), plus far outliers, few (answered by scanning
+    // every point) or many (answered by the kd-tree). Instrumented once, every path ran.
     let sphere: Vec<Point3> = random_cloud(4000, 70, 2.0)
         .iter()
         .map(|p| {
@@ -318,7 +319,7 @@ fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
     let near: Vec<Point3> = sphere
         .iter()
         .enumerate()
-        .map(|(i, p)| p.map(|v| v * (1.0 + 0.02 * (i % 7) as f32 - 0.06)))
+        .map(|(i, p)| p.map(|v| v * (1.0 + 0.06 * (i % 9) as f32 - 0.24)))
         .collect();
     for far_count in [10, 600] {
         let mut query = near.clone();

@@ -11,11 +11,7 @@
 //! Prints one JSON object: medians, p90, min (ms) and samples/s.
 //!
 //! `cargo run --release -p gascn-core --example bench_model -- --preset cpu --precision fp32
-//!  [--data DIR] [--weights CKPT] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]
-//!  [--shards N]`
-//!
-//! The step splits the batch as the trainer does ([`gascn_core::train::shards`]: one shard per
-//! thread); `--shards 1` times the unsharded step.
+//!  [--data DIR] [--weights CKPT] [--batch 8] [--steps 10] [--infer-reps 30] [--threads 2]`
 //!
 //! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s), as
 //! in the twin (`benches/twin.py --weights`).
@@ -23,7 +19,7 @@
 use gascn_core::chamfer::tensor::completion_loss as chamfer_loss;
 use gascn_core::data::{Augment, Dataset, Loader, Split};
 use gascn_core::model::Precision;
-use gascn_core::train::{adam_step, shards, zero_moments, AdamConfig};
+use gascn_core::train::{adam_step, zero_moments, AdamConfig};
 mod common;
 
 use common::arg;
@@ -77,11 +73,6 @@ fn main() -> gascn_core::Result<()> {
     let infer_reps: usize = arg(&args, "--infer-reps", 30);
     let threads: i32 = arg(&args, "--threads", 2);
     let data: String = arg(&args, "--data", String::new());
-    // As `gascn-cli train` splits the batch (one shard per thread); `--shards 1` for the
-    // unsharded step.
-    let default_shards =
-        shards::shard_count(batch as usize, threads.max(1) as usize, tch::Device::Cpu);
-    let shards: usize = arg(&args, "--shards", default_shards);
     tch::set_num_threads(threads);
     tch::manual_seed(0);
     gascn_core::memory::reuse_freed_memory();
@@ -107,10 +98,12 @@ fn main() -> gascn_core::Result<()> {
     let mut train_ms = Vec::new();
     for s in 0..steps + 2 {
         let t = Instant::now();
-        let refs: Vec<&Tensor> = params.iter().collect();
-        shards::forward_backward(&model, &refs, &input, &gt, shards, |out, gt| {
-            Ok((chamfer_loss(&out.coarse, &out.fine, gt, 1.0)?, ()))
-        })?;
+        let out = model.forward(&input, None)?;
+        let loss = chamfer_loss(&out.coarse, &out.fine, &gt, 1.0)?;
+        for p in &mut params {
+            p.zero_grad();
+        }
+        loss.f_backward()?;
         adam_step(params.iter_mut(), &mut moments, 1e-4, &adam, s as u64 + 1)?;
         if s >= 2 {
             train_ms.push(t.elapsed().as_secs_f64() * 1e3);
@@ -140,7 +133,6 @@ fn main() -> gascn_core::Result<()> {
             "precision": precision.name(),
             "threads": threads,
             "batch": batch,
-            "shards": shards,
             "data": if data.is_empty() { "synthetic".to_string() } else { data },
             "weights": if weights.is_empty() { "init".to_string() } else { weights },
             "fine_points": cfg.fine_points(),

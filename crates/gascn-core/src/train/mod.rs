@@ -1,13 +1,12 @@
 //! Training of the completion network: the loss ([`loss`]: the paper's Eq. 16–17 Chamfer
 //! objective with its form and the schedule of the fine-output weight α), the run
-//! configuration ([`config`]), the optimiser ([`adam`]), the weight average ([`average`]), the batch split over threads ([`shards`]) and the loop with its checkpoints and log ([`trainer`]).
+//! configuration ([`config`]), the optimiser ([`adam`]), the weight average ([`average`]) and the loop with its checkpoints and log ([`trainer`]).
 
 pub mod adam;
 pub mod average;
 pub mod config;
 pub mod log;
 pub mod loss;
-pub mod shards;
 pub mod trainer;
 
 pub use adam::{adam_step, zero_moments, AdamConfig};

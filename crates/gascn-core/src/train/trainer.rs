@@ -50,7 +50,6 @@ use super::adam::{adam_step, zero_moments, AdamConfig};
 use super::average::WeightAverage;
 use super::config::TrainConfig;
 use super::loss::completion_loss;
-use super::shards::{self, shard_count};
 
 /// `RUN_DIR/config.json`.
 pub const CONFIG_FILE: &str = "config.json";
@@ -495,31 +494,28 @@ impl Trainer {
         let (flat, m) = batch.stacked_completes()?;
         let gt = self.tensor(&flat, batch.len(), m)?;
         stall(|| format!("forward@{step}"), stop)?;
-        let threads = usize::try_from(tch::get_num_threads()).unwrap_or(1);
-        let shards = shard_count(batch.len(), threads, self.device);
-        let (loss_cfg, at) = (&self.run.train.loss, self.state.step);
-        let params: Vec<&Tensor> = self.params.iter().map(|(_, p)| p).collect();
-        let parts =
-            shards::forward_backward(&self.model, &params, &input, &gt, shards, |out, gt| {
-                stall(|| format!("loss@{step}"), stop)?;
-                let parts = completion_loss(&out.coarse, &out.fine, gt, loss_cfg, at)?;
-                stall(|| format!("backward@{step}"), stop)?;
-                Ok((parts.total, (parts.coarse, parts.fine, parts.alpha)))
-            })?;
-        // The batch means of the parts, from each shard's mean weighted by its share.
-        let (mut coarse, mut fine, mut alpha) = (0.0, 0.0, 0.0);
-        for (w, (c, f, a)) in parts {
-            coarse += w * c;
-            fine += w * f;
-            alpha = a;
+        let out = self.model.forward(&input, None)?;
+        stall(|| format!("loss@{step}"), stop)?;
+        let parts = completion_loss(
+            &out.coarse,
+            &out.fine,
+            &gt,
+            &self.run.train.loss,
+            self.state.step,
+        )?;
+        stall(|| format!("backward@{step}"), stop)?;
+        for (_, p) in &mut self.params {
+            p.zero_grad();
         }
+        parts.total.f_backward()?;
         stall(|| format!("optimizer@{step}"), stop)?;
         self.state.step += 1;
         self.adam(lr)?;
         if let Some(avg) = &mut self.average {
             avg.update(self.params.iter().map(|(_, p)| p), self.state.step)?;
         }
-        Ok((coarse + alpha * fine, coarse, fine, alpha))
+        let total = parts.coarse + parts.alpha * parts.fine;
+        Ok((total, parts.coarse, parts.fine, parts.alpha))
     }
 
     /// Validation metrics of the current weights, `None` without a validation split.

@@ -424,6 +424,33 @@ fn bf16_training_runs_and_is_recorded() {
         .all(|t| t.kind() == tch::Kind::Float));
 }
 
+/// `--complete-points` resamples the loss's target, is kept in config.json (so a resume keeps
+/// it), and 0 is refused with a message naming the flag's field.
+#[test]
+fn complete_points_resamples_the_loss_target_and_is_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data);
+    let run = tmp.path().join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    let mut args = vec!["train", "--data", d, "--out", r, "--epochs", "1", "--json"];
+    args.extend_from_slice(TINY);
+    let mut with = args.clone();
+    with.extend_from_slice(&["--complete-points", "128"]);
+    let s = ok_json(&cli(&with));
+    assert!(s["loss"].as_f64().unwrap().is_finite(), "{s}");
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["train"]["complete_points"], 128);
+    let zero_run = tmp.path().join("zero");
+    args[4] = zero_run.to_str().unwrap();
+    args.extend_from_slice(&["--complete-points", "0"]);
+    let out = cli(&args);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("complete_points"), "{err}");
+}
+
 /// A warm start with a learning-rate warm-up: the weights come from the first run, the logged
 /// rate climbs linearly to --lr over --lr-warmup steps, and config.json records it.
 #[test]

@@ -5,7 +5,7 @@
 //!
 //! `cargo run --release -p gascn-core --example profile_step -- DATA [--preset cpu]
 //!  [--weights CKPT] [--batch 8] [--steps 10] [--threads 2] [--precision fp32]
-//!  [--partial-points 2048]`
+//!  [--partial-points 2048] [--complete-points N]`
 //!
 //! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s).
 
@@ -45,7 +45,10 @@ fn main() -> gascn_core::Result<()> {
     let mut params = vs.trainable_variables();
     let mut moments = gascn_core::train::zero_moments(&params)?;
     let dataset = Dataset::open(data, Split::Train)?;
-    let mut loading = common::train_loader(batch, Augment::TRAIN, None);
+    // `train --complete-points`: the loss's target size, the neighbour search's cost.
+    let complete: usize = arg(&args, "--complete-points", 0);
+    let mut loading =
+        common::train_loader(batch, Augment::TRAIN, (complete > 0).then_some(complete));
     // `train --partial-points`: the network's input size, the encoder's cost.
     loading.partial_points = Some(arg(&args, "--partial-points", 2048));
     let loader = Loader::new(&dataset, loading)?;

@@ -475,7 +475,7 @@ struct TrainArgs {
     )]
     out: Option<PathBuf>,
     /// Resume the run in this folder from its last.safetensors (--epochs may extend it).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "eval_every", "val_limit", "no_augment", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config", "repeat"])]
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["data", "preset", "encoder", "decoder", "precision", "batch", "lr", "device", "seed", "partial_points", "complete_points", "eval_every", "val_limit", "no_augment", "alpha", "lr_decay", "lr_warmup", "init", "ema", "model_config", "repeat"])]
     resume: Option<PathBuf>,
     /// Start from these weights (a .safetensors from `gascn-cli train`; the optimiser starts
     /// fresh): continue a model on new data or with a new recipe. The same network, or one
@@ -544,6 +544,11 @@ struct TrainArgs {
     /// Points each partial is resampled to [default: 2048].
     #[arg(long)]
     partial_points: Option<usize>,
+    /// Points each complete cloud is resampled to for the training loss (validation always
+    /// scores against the whole cloud): fewer make the loss's exact neighbour search cheaper
+    /// at the cost of a noisier target [default: the dataset's own, 16,384].
+    #[arg(long)]
+    complete_points: Option<usize>,
     /// Validate every this many epochs, 0 = never [default: 1].
     #[arg(long)]
     eval_every: Option<u64>,

@@ -63,6 +63,7 @@ fn new_config(a: &TrainArgs) -> Result<TrainConfig> {
         device: a.device.clone().unwrap_or(d.device.clone()),
         seed: a.seed.unwrap_or(d.seed),
         partial_points: a.partial_points.unwrap_or(d.partial_points),
+        complete_points: a.complete_points.or(d.complete_points),
         eval_every: a.eval_every.unwrap_or(d.eval_every),
         val_limit: a.val_limit.or(d.val_limit),
         augment: !a.no_augment,

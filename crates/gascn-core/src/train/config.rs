@@ -284,11 +284,11 @@ impl TrainConfig {
         if self.eps.is_nan() || self.eps <= 0.0 {
             return Err(Error::invalid("eps", "must be positive"));
         }
-        if self.partial_points == 0 || self.complete_points == Some(0) {
-            return Err(Error::invalid(
-                "points",
-                "resample sizes must be at least 1",
-            ));
+        if self.partial_points == 0 {
+            return Err(Error::invalid("partial_points", "must be at least 1"));
+        }
+        if self.complete_points == Some(0) {
+            return Err(Error::invalid("complete_points", "must be at least 1"));
         }
         if self.threads == Some(0) {
             return Err(Error::invalid("threads", "must be at least 1"));

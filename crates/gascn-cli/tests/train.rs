@@ -424,8 +424,9 @@ fn bf16_training_runs_and_is_recorded() {
         .all(|t| t.kind() == tch::Kind::Float));
 }
 
-/// `--complete-points` resamples the loss's target, is kept in config.json (so a resume keeps
-/// it), and 0 is refused with a message naming the flag's field.
+/// `--complete-points` resamples the loss's target (the first step's loss differs from the
+/// same run's without it), is kept in config.json (so a resume keeps it), and 0 is refused
+/// with a message naming the flag's field.
 #[test]
 fn complete_points_resamples_the_loss_target_and_is_recorded() {
     let tmp = tempfile::tempdir().unwrap();
@@ -442,6 +443,13 @@ fn complete_points_resamples_the_loss_target_and_is_recorded() {
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
     assert_eq!(cfg["train"]["complete_points"], 128);
+    let full_run = tmp.path().join("full");
+    let mut full = args.clone();
+    full[4] = full_run.to_str().unwrap();
+    ok_json(&cli(&full));
+    let first_loss =
+        |run: &Path| log(run).iter().find(|v| v["kind"] == "step").unwrap()["loss"].clone();
+    assert_ne!(first_loss(&run), first_loss(&full_run));
     let zero_run = tmp.path().join("zero");
     args[4] = zero_run.to_str().unwrap();
     args.extend_from_slice(&["--complete-points", "0"]);

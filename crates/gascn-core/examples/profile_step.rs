@@ -8,6 +8,7 @@
 //!  [--partial-points 2048] [--complete-points N]`
 //!
 //! With `--weights` the network is the checkpoint's own (its config, not `--preset`'s).
+//! `--complete-points` as `train`'s (absent or 0: the data's own complete clouds).
 
 use gascn_core::chamfer::tensor::{nearest_indices, NeighbourSearch};
 use gascn_core::data::{Augment, Loader};

@@ -22,7 +22,8 @@ use std::process::ExitCode;
 pub const EXIT_FAILURE: u8 = 1;
 
 const EXIT_CODES: &str = "Exit status: 0 success; 1 the command failed (unreadable or invalid \
-input, I/O error; the message names the file); 2 invalid command-line usage.";
+input, I/O error; the message names the file); 2 invalid command-line usage. Output piped into \
+a reader that stops early (`| head`) ends the command quietly, as SIGPIPE ends other tools.";
 
 /// Graph Attention Shape Completion Network: complete partial point clouds, measure them,
 /// convert them.

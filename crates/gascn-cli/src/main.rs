@@ -10,12 +10,25 @@ fn main() -> ExitCode {
     match commands::run(std::env::args_os()) {
         Ok(code) => code,
         Err(err) => {
-            // The cause chain, outermost first: "error: <context>: <cause>: <cause>".
-            let chain: Vec<String> = err.chain().map(ToString::to_string).collect();
-            eprintln!("error: {}", chain.join(": "));
+            eprintln!("error: {}", message(&err));
             ExitCode::from(commands::EXIT_FAILURE)
         }
     }
+}
+
+/// The cause chain, outermost first: "<context>: <cause>: <cause>". A cause whose text the
+/// message already ends with is left out: gascn-core's errors show their OS error in their
+/// own text (`/a/b.ply: No such file or directory`) and also expose it as their source.
+fn message(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain().map(ToString::to_string) {
+        if text.is_empty() {
+            text = cause;
+        } else if !text.ends_with(&cause) {
+            text = format!("{text}: {cause}");
+        }
+    }
+    text
 }
 
 /// Rust starts programs with SIGPIPE ignored, so printing to a pipe whose reader has gone

@@ -229,7 +229,9 @@ fn a_missing_input_is_reported_as_missing_by_every_command() {
         let says_missing = err.contains(missing)
             && (lower.contains("no such file") || lower.contains("does not exist"))
             && !lower.contains("glob");
-        if r.status.code() != Some(1) || !says_missing {
+        // Once: the OS's words are part of the core error's own text and also its source.
+        let said_once = lower.matches("no such file").count() <= 1;
+        if r.status.code() != Some(1) || !says_missing || !said_once {
             wrong.push(format!("{args:?} ({}): {err}", r.status));
         }
     }

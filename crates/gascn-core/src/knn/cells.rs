@@ -96,6 +96,16 @@ impl Grid {
         g
     }
 
+    /// How far `q` lies outside the grid's box (0 inside), in the largest axis's gap.
+    fn outside(&self, q: &Point3) -> f32 {
+        (0..3)
+            .map(|d| {
+                let hi = self.origin[d] + self.dims[d] as f32 * self.h;
+                (self.origin[d] - q[d]).max(q[d] - hi)
+            })
+            .fold(0f32, f32::max)
+    }
+
     fn occupied(&self) -> usize {
         self.start.windows(2).filter(|w| w[1] > w[0]).count()
     }
@@ -246,9 +256,10 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
 
 /// For each query point its nearest target point (ties: the smallest index) through a grid on
 /// `target`, queries grouped by super-cell. A query the block does not decide (a prediction
-/// off the target surface) is retried in its group's block widened by rings of cells, and
-/// the few still undecided after [`MAX_RING`] rings (outliers far from the target) go to an
-/// exact brute force or, when many, the kd-tree. Inputs are validated.
+/// off the target surface) is retried in its group's block widened by rings of cells; those
+/// still undecided after [`MAX_RING`] rings, and those far outside the target's grid (an
+/// untrained prediction, outliers), are answered by the tile search ([`Tiles`]). Inputs are
+/// validated.
 pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     let grid = match choose_grid(target, OCCUPANCY_NEAREST) {
         Some(g) if target.len() > 1 => g,
@@ -307,6 +318,11 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
                 let q = &query[i as usize];
                 let margin = face_distance(&grid, q, &block);
                 let mut hit = cand.nearest_within(q, margin * margin);
+                if hit.is_none() && grid.outside(q) > FAR_CELLS * grid.h {
+                    // Far outside the target: wider blocks would not decide it either.
+                    left.push(i);
+                    continue;
+                }
                 while hit.is_none() {
                     let ring = match &wide {
                         Some((r, b)) => {
@@ -342,22 +358,41 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     run_chunks(&cells, n, 512, work);
     let mut left = undecided.into_inner().expect("no task panicked");
     left.sort_unstable(); // deterministic order (the answers do not depend on it)
-    if left.len() <= BRUTE_UNDECIDED {
-        // A few far outliers: scanning every target point costs less than building a tree.
-        let mut all = Candidates::default();
-        all.gather(&grid, &Block::whole(&grid));
-        left.retain(|&i| {
-            let q = &query[i as usize];
-            // None only when every squared distance overflows f32: the kd-tree decides those.
-            let Some((_, j)) = all.nearest_within(q, f32::INFINITY) else {
-                return true;
-            };
-            // SAFETY: `left` holds each undecided query once, and no task runs any more.
-            unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
-            false
-        });
+    if !left.is_empty() {
+        let tiles = Tiles::build(&grid);
+        let overflowed: Mutex<Vec<u32>> = Mutex::new(Vec::new());
+        let far = |chunk: &[u32]| {
+            let mut scratch = TileScratch::default();
+            let mut lost = Vec::new();
+            for &i in chunk {
+                let q = &query[i as usize];
+                match tiles.nearest(q, &mut scratch) {
+                    // SAFETY: `left` holds each undecided query once, and no other task
+                    // writes its slot.
+                    Some((_, j)) => unsafe {
+                        slots.set(i as usize, j, dist_f64(q, &target[j as usize]));
+                    },
+                    None => lost.push(i),
+                }
+            }
+            if !lost.is_empty() {
+                overflowed
+                    .lock()
+                    .expect("no task panics holding the lock")
+                    .extend(lost);
+            }
+        };
+        if left.len() < FAR_SERIAL_BELOW {
+            far(&left);
+        } else {
+            left.par_chunks(FAR_PER_TASK).for_each(far);
+        }
+        left = overflowed.into_inner().expect("no task panicked");
+        left.sort_unstable();
     }
     if !left.is_empty() {
+        // Every squared distance overflows f32 (coordinates beyond ~1e19): the kd-tree, which
+        // compares in its own way, decides those.
         let queries: Vec<Point3> = left.iter().map(|&i| query[i as usize]).collect();
         let found = KdIndex::build_unchecked(target).nearest_unchecked(&queries);
         for (k, &i) in left.iter().enumerate() {
@@ -368,11 +403,205 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     out
 }
 
-/// At most this many queries left undecided by the widest block are answered by scanning all
-/// target points, one SIMD pass each, rather than by building a kd-tree over the target for
-/// them. The count is an estimate of where the two cost the same (a scan of 16k points takes
-/// microseconds, a tree over them about a millisecond), not a tuned value.
-const BRUTE_UNDECIDED: usize = 256;
+/// A query farther than this many cells outside the target's grid goes straight to the tile
+/// search: a block of [`MAX_RING`] rings around its clamped cell cannot contain a ball of its
+/// nearest distance, so widening would only cost gathers.
+const FAR_CELLS: f32 = MAX_RING as f32;
+/// Far queries per rayon task, and below how many they run on the calling thread.
+const FAR_PER_TASK: usize = 256;
+const FAR_SERIAL_BELOW: usize = 512;
+
+/// The target's points grouped by tiles of `side`³ grid cells, each tile with the bounding box
+/// of its own points: the coarse level that answers queries the cell blocks do not decide
+/// (far from the target, or in a gap wider than the blocks).
+///
+/// Why not the kd-tree: far from a surface many points lie at nearly the same distance, and a
+/// kd-tree descent then visits a large part of the tree (a prediction at initialisation, up to
+/// a few diagonals from the target, cost 15× a query on the surface). A tile's box bounds the
+/// distance of all its points from below, so a query scores every box (one SIMD pass over a
+/// few hundred), scans the tile with the smallest bound, and then only the tiles whose bound
+/// is not beyond the best distance found: for a far query, the one or few tiles facing it.
+struct Tiles {
+    /// `start[t]..start[t + 1]`: tile `t`'s lanes in `x8`, `y8`, `z8` (and `8 ×` that in
+    /// `ids`); each tile padded to whole lanes with points at +∞ (index `u32::MAX`), so a tile
+    /// is scanned in place.
+    start: Vec<u32>,
+    x8: Vec<f32x8>,
+    y8: Vec<f32x8>,
+    z8: Vec<f32x8>,
+    ids: Vec<u32>,
+    /// The tiles' boxes (lower and upper corners per axis) in 8-lane vectors; the lanes past
+    /// the last tile are boxes at +∞, whose bound is +∞.
+    lo: [Vec<f32x8>; 3],
+    hi: [Vec<f32x8>; 3],
+    count: usize,
+}
+
+/// Per-task buffer of [`Tiles::nearest`].
+#[derive(Default)]
+struct TileScratch {
+    bounds: Vec<f32>,
+    picked: Vec<(f32, u32)>,
+}
+
+impl Tiles {
+    /// Tiles over `grid`: about [`TILE_POINTS`] points per tile on a surface (more in a
+    /// volume; the answers do not depend on it).
+    fn build(grid: &Grid) -> Tiles {
+        let side = (TILE_POINTS / OCCUPANCY_NEAREST)
+            .sqrt()
+            .round()
+            .clamp(1.0, 16.0) as usize;
+        let tdims = grid.dims.map(|d| d.div_ceil(side));
+        let [nx, ny, _] = grid.dims;
+        let ncell = grid.start.len() - 1;
+        let tile_of = |c: usize| {
+            let cc = [c % nx, (c / nx) % ny, c / (nx * ny)].map(|v| v / side);
+            cc[0] + tdims[0] * (cc[1] + tdims[1] * cc[2])
+        };
+        // Each tile's cells, in grid order (a counting sort of the occupied cells by tile).
+        let ntile = tdims[0] * tdims[1] * tdims[2];
+        let mut first = vec![0u32; ntile + 1];
+        for c in 0..ncell {
+            if grid.start[c + 1] > grid.start[c] {
+                first[tile_of(c) + 1] += 1;
+            }
+        }
+        for t in 0..ntile {
+            first[t + 1] += first[t];
+        }
+        let mut cells = vec![0u32; first[ntile] as usize];
+        let mut fill = first.clone();
+        for c in 0..ncell {
+            if grid.start[c + 1] > grid.start[c] {
+                let t = tile_of(c);
+                cells[fill[t] as usize] = c as u32;
+                fill[t] += 1;
+            }
+        }
+        let mut tiles = Tiles {
+            start: vec![0],
+            x8: Vec::new(),
+            y8: Vec::new(),
+            z8: Vec::new(),
+            ids: Vec::new(),
+            lo: Default::default(),
+            hi: Default::default(),
+            count: 0,
+        };
+        let mut boxes: [[Vec<f32>; 3]; 2] = Default::default();
+        let mut buf: [Vec<f32>; 3] = Default::default();
+        let mut idbuf: Vec<u32> = Vec::new();
+        for t in 0..ntile {
+            let own = &cells[first[t] as usize..first[t + 1] as usize];
+            if own.is_empty() {
+                continue;
+            }
+            buf.iter_mut().for_each(Vec::clear);
+            idbuf.clear();
+            for &c in own {
+                let (a, b) = (
+                    grid.start[c as usize] as usize,
+                    grid.start[c as usize + 1] as usize,
+                );
+                buf[0].extend_from_slice(&grid.xs[a..b]);
+                buf[1].extend_from_slice(&grid.ys[a..b]);
+                buf[2].extend_from_slice(&grid.zs[a..b]);
+                idbuf.extend_from_slice(&grid.ids[a..b]);
+            }
+            for d in 0..3 {
+                boxes[0][d].push(buf[d].iter().copied().fold(f32::INFINITY, f32::min));
+                boxes[1][d].push(buf[d].iter().copied().fold(f32::NEG_INFINITY, f32::max));
+            }
+            let padded = idbuf.len().div_ceil(8) * 8;
+            idbuf.resize(padded, u32::MAX);
+            tiles.ids.extend_from_slice(&idbuf);
+            for (d, out) in [&mut tiles.x8, &mut tiles.y8, &mut tiles.z8]
+                .into_iter()
+                .enumerate()
+            {
+                buf[d].resize(padded, f32::INFINITY);
+                out.extend(buf[d].chunks_exact(8).map(lanes8));
+            }
+            tiles.start.push(tiles.x8.len() as u32);
+        }
+        tiles.count = tiles.start.len() - 1;
+        let count = tiles.count;
+        let to_lanes = |mut v: Vec<f32>| {
+            v.resize(count.div_ceil(8) * 8, f32::INFINITY);
+            v.chunks_exact(8).map(lanes8).collect::<Vec<_>>()
+        };
+        let [lo, hi] = boxes;
+        tiles.lo = lo.map(to_lanes);
+        tiles.hi = hi.map(to_lanes);
+        tiles
+    }
+
+    /// The nearest point `(d², index)` of `q` (smallest index among ties), or None when every
+    /// squared distance overflows f32.
+    ///
+    /// The bound of a tile is computed with the operations of the candidates' d² (per-axis
+    /// gap, squares summed x, y, z, no FMA) on the gap to its box, and rounding is monotone:
+    /// no point of a tile can score below its bound, so a tile whose bound exceeds the best d²
+    /// found holds neither a nearer point nor one that ties.
+    fn nearest(&self, q: &Point3, s: &mut TileScratch) -> Option<(f32, u32)> {
+        let qv = q.map(f32x8::splat);
+        let zero = f32x8::splat(0.0);
+        s.bounds.clear();
+        for c in 0..self.lo[0].len() {
+            let gap = |d: usize| (self.lo[d][c] - qv[d]).max(qv[d] - self.hi[d][c]).max(zero);
+            let (gx, gy, gz) = (gap(0), gap(1), gap(2));
+            s.bounds
+                .extend_from_slice((gx * gx + gy * gy + gz * gz).as_array());
+        }
+        s.bounds.truncate(self.count);
+        let first = (0..self.count).min_by(|&a, &b| s.bounds[a].total_cmp(&s.bounds[b]))?;
+        let mut best = self.scan(first, q, f32::MAX)?;
+        // The other tiles that may hold a nearer or tying point, nearest bound first, so the
+        // best distance shrinks early and the later ones are skipped.
+        s.picked.clear();
+        s.picked.extend(
+            (0..self.count)
+                .filter(|&t| t != first && s.bounds[t] <= best.0)
+                .map(|t| (s.bounds[t], t as u32)),
+        );
+        s.picked.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        for &(bound, t) in &s.picked {
+            if bound > best.0 {
+                break;
+            }
+            // (d², index) order: the nearer, then the smaller index.
+            if let Some(other) = self.scan(t as usize, q, best.0) {
+                if other < best {
+                    best = other;
+                }
+            }
+        }
+        Some(best)
+    }
+
+    /// The nearest point of tile `t` to `q`, `(d², index)`, if its d² is at most `upto`.
+    fn scan(&self, t: usize, q: &Point3, upto: f32) -> Option<(f32, u32)> {
+        let (a, b) = (self.start[t] as usize, self.start[t + 1] as usize);
+        nearest_in_lanes_upto(
+            &self.x8[a..b],
+            &self.y8[a..b],
+            &self.z8[a..b],
+            &self.ids[8 * a..8 * b],
+            q,
+            upto,
+        )
+    }
+}
+
+/// Target points per tile: the bounds pass over all tiles and the scan of the tiles a far
+/// query needs cost about the same there.
+const TILE_POINTS: f64 = 256.0;
+
+/// Eight consecutive values as one vector.
+fn lanes8(c: &[f32]) -> f32x8 {
+    f32x8::from(<[f32; 8]>::try_from(c).expect("chunk of 8"))
+}
 
 /// Below this many queries the work runs on the calling thread: waking the pool costs more
 /// (tens of µs on a VM) than it saves.
@@ -446,14 +675,6 @@ impl Block {
         }
     }
 
-    /// Every cell of the grid.
-    fn whole(g: &Grid) -> Block {
-        Block {
-            lo: [0; 3],
-            hi: g.dims.map(|d| d - 1),
-        }
-    }
-
     /// The cells `first..first + span` per axis plus `ring` rings around them, clipped to the
     /// grid.
     fn around(g: &Grid, first: [usize; 3], span: usize, ring: usize) -> Block {
@@ -481,27 +702,44 @@ struct Candidates {
 
 impl Candidates {
     fn gather(&mut self, g: &Grid, b: &Block) {
-        self.xs.clear();
-        self.ys.clear();
-        self.zs.clear();
-        self.ids.clear();
+        self.begin();
         let (x0, x1) = (b.lo[0], b.hi[0]);
         for z in b.lo[2]..=b.hi[2] {
             for y in b.lo[1]..=b.hi[1] {
                 // Cells x0..=x1 of one (y, z) row are contiguous in the sorted order.
                 let a = g.start[g.linear([x0, y, z])] as usize;
                 let b = g.start[g.linear([x1, y, z]) + 1] as usize;
-                self.xs.extend_from_slice(&g.xs[a..b]);
-                self.ys.extend_from_slice(&g.ys[a..b]);
-                self.zs.extend_from_slice(&g.zs[a..b]);
-                self.ids.extend_from_slice(&g.ids[a..b]);
+                self.extend(&g.xs[a..b], &g.ys[a..b], &g.zs[a..b], &g.ids[a..b]);
             }
         }
+        self.finish();
+    }
+
+    /// Empties the candidate set (keeping its allocations) for [`Self::extend`].
+    fn begin(&mut self) {
+        self.xs.clear();
+        self.ys.clear();
+        self.zs.clear();
+        self.ids.clear();
+    }
+
+    /// Appends points given as coordinate slices and their indices.
+    fn extend(&mut self, xs: &[f32], ys: &[f32], zs: &[f32], ids: &[u32]) {
+        self.xs.extend_from_slice(xs);
+        self.ys.extend_from_slice(ys);
+        self.zs.extend_from_slice(zs);
+        self.ids.extend_from_slice(ids);
+    }
+
+    /// Pads to whole lanes and builds the 8-lane vectors the scoring loops read.
+    fn finish(&mut self) {
         self.len = self.xs.len();
         let padded = self.len.div_ceil(8) * 8;
         for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
             v.resize(padded, f32::INFINITY);
         }
+        // Padding lanes carry no point: their index is never the smallest among real ones.
+        self.ids.resize(padded, u32::MAX);
         let lanes = |v: &[f32], out: &mut Vec<f32x8>| {
             out.clear();
             out.extend(
@@ -517,35 +755,8 @@ impl Candidates {
     /// The nearest candidate `(d², index)` if it is closer than `sqrt(limit)`; among equally
     /// near candidates the smallest index (the canonical answer). d² as in [`Self::score_within`].
     fn nearest_within(&self, q: &Point3, limit: f32) -> Option<(f32, u32)> {
-        let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
-        let dist = |c: usize| {
-            let (dx, dy, dz) = (self.x8[c] - qx, self.y8[c] - qy, self.z8[c] - qz);
-            dx * dx + dy * dy + dz * dz
-        };
-        let mut best = f32x8::splat(f32::INFINITY);
-        for c in 0..self.x8.len() {
-            best = best.min(dist(c));
-        }
-        let dmin = best
-            .as_array()
-            .iter()
-            .copied()
-            .fold(f32::INFINITY, f32::min);
-        if dmin >= limit {
-            return None;
-        }
-        // Second pass: the smallest index among the candidates at exactly dmin.
-        let target = f32x8::splat(dmin);
-        let mut id = u32::MAX;
-        for c in 0..self.x8.len() {
-            let mut mask = dist(c).simd_eq(target).to_bitmask();
-            while mask != 0 {
-                let j = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                id = id.min(self.ids[c * 8 + j]);
-            }
-        }
-        Some((dmin, id))
+        let (d, id) = nearest_in_lanes(&self.x8, &self.y8, &self.z8, &self.ids, q);
+        (d < limit).then_some((d, id))
     }
 
     /// `(d², index)` packed into one `u64` per candidate with d² < `limit`, where d² is
@@ -570,6 +781,60 @@ impl Candidates {
             }
         }
     }
+}
+
+/// The nearest of the points held in 8-lane vectors (`ids` one per lane) to `q`: `(d², index)`,
+/// the smallest index among exactly equal d² (+∞ and `u32::MAX` when there are none). d² as in
+/// [`Candidates::score_within`].
+fn nearest_in_lanes(
+    x8: &[f32x8],
+    y8: &[f32x8],
+    z8: &[f32x8],
+    ids: &[u32],
+    q: &Point3,
+) -> (f32, u32) {
+    nearest_in_lanes_upto(x8, y8, z8, ids, q, f32::INFINITY).unwrap_or((f32::INFINITY, u32::MAX))
+}
+
+/// [`nearest_in_lanes`], or None as soon as the first pass shows every point farther than
+/// `upto` (d² > `upto`; at exactly `upto` the smallest index is still found, for ties).
+fn nearest_in_lanes_upto(
+    x8: &[f32x8],
+    y8: &[f32x8],
+    z8: &[f32x8],
+    ids: &[u32],
+    q: &Point3,
+    upto: f32,
+) -> Option<(f32, u32)> {
+    let (qx, qy, qz) = (f32x8::splat(q[0]), f32x8::splat(q[1]), f32x8::splat(q[2]));
+    let dist = |c: usize| {
+        let (dx, dy, dz) = (x8[c] - qx, y8[c] - qy, z8[c] - qz);
+        dx * dx + dy * dy + dz * dz
+    };
+    let mut best = f32x8::splat(f32::INFINITY);
+    for c in 0..x8.len() {
+        best = best.min(dist(c));
+    }
+    let dmin = best
+        .as_array()
+        .iter()
+        .copied()
+        .fold(f32::INFINITY, f32::min);
+    if dmin > upto {
+        return None;
+    }
+    // Second pass: the smallest index among the candidates at exactly dmin.
+    let target = f32x8::splat(dmin);
+    let mut id = u32::MAX;
+    for c in 0..x8.len() {
+        let mut mask = dist(c).simd_eq(target).to_bitmask();
+        while mask != 0 {
+            let j = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            id = id.min(ids[c * 8 + j]);
+        }
+    }
+    Some((dmin, id))
 }
 
 /// `(d², index)` as one integer whose order is (distance, then index): non-negative `f32`s

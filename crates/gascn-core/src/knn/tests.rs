@@ -279,7 +279,7 @@ fn cell_grid_path_equals_kd_tree_path_on_surfaces_and_outliers() {
 
 #[test]
 fn nearest_through_cells_equals_brute_force_near_and_far() {
-    // Queries on, near, and far from the target (far ones fall back to the kd-tree), and a
+    // Queries on, near, and far from the target (far ones answered by the tile search), and a
     // target with duplicates (ties resolved to the smallest index on both paths).
     let target = random_cloud(3000, 90, 1.0);
     let mut query = random_cloud(800, 91, 1.0);
@@ -307,7 +307,8 @@ fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
     // A prediction-like cloud: the target a sampled unit sphere (grid cells ~0.08), the
     // queries on it and up to 0.24 off it (decided by the first block, the block widened by
     // one ring and by two, or left undecided), plus far outliers, few (answered by scanning
-    // every point) or many (answered by the kd-tree). Instrumented once, every path ran.
+    // every point) or many (the tile search, before it the kd-tree). Instrumented once, every
+    // path ran.
     let sphere: Vec<Point3> = random_cloud(4000, 70, 2.0)
         .iter()
         .map(|p| {
@@ -339,8 +340,8 @@ fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
 #[test]
 fn kd_tree_fallback_keeps_the_smallest_index_among_exact_ties() {
     // A shuffled integer lattice (with duplicates) and queries far above it on half-integer
-    // columns, each twice: their nearest points tie exactly, and far from the grid the kd-tree
-    // answers. Both the cell path and the kd-tree path must answer the smallest index, as brute
+    // columns, each twice: their nearest points tie exactly, and far from the grid the tile
+    // search answers. Both it and the kd-tree must answer the smallest index, as brute
     // force does.
     let mut lattice: Vec<Point3> = (0..64)
         .map(|i| [(i % 4) as f32, ((i / 4) % 4) as f32, (i / 16) as f32])
@@ -366,7 +367,8 @@ fn kd_tree_fallback_keeps_the_smallest_index_among_exact_ties() {
 #[test]
 fn clustered_clouds_exercise_the_wider_blocks_and_the_tree() {
     // Tight clusters far apart: most queries need neighbours from other clusters, beyond the
-    // 3×3×3 block (wider rings, then the kd-tree answer). Must still equal brute force.
+    // 3×3×3 block (wider rings, then the kd-tree's or the tiles' answer). Must still equal
+    // brute force.
     let mut r = rand::rngs::StdRng::seed_from_u64(5);
     let centres = random_cloud(30, 6, 10.0);
     let pts: Vec<Point3> = (0..600)
@@ -445,4 +447,51 @@ fn repeated_points_like_a_merged_completion_match_brute_force() {
         assert_eq!(index.nearest(&query).unwrap(), want, "reps {reps}");
         assert_eq!(nearest(&query, &target).unwrap(), want, "reps {reps}");
     }
+}
+
+#[test]
+fn far_and_enclosed_queries_equal_brute_force_through_the_tiles() {
+    // The tile search's cases: queries far outside the target (an untrained prediction, a few
+    // diagonals around it) and queries enclosed by it (the centre of a sphere, equally far
+    // from a whole shell, where many tiles must be scanned), on a target large enough for
+    // many tiles; and exact ties across tile borders: a lattice with duplicates, queried far
+    // above half-integer positions, so several lattice points in different tiles tie and the
+    // smallest index must win, as in brute force.
+    let sphere: Vec<Point3> = random_cloud(6000, 80, 2.0)
+        .iter()
+        .map(|p| {
+            let c = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
+            let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
+            c.map(|v| 0.7 * v / l)
+        })
+        .collect();
+    for scale in [0.8f32, 6.0] {
+        let query: Vec<Point3> = random_cloud(3000, 81, 1.0)
+            .iter()
+            .map(|p| p.map(|v| (v - 0.5) * scale))
+            .collect();
+        assert_eq!(
+            nearest(&query, &sphere).unwrap(),
+            brute::nearest(&query, &sphere),
+            "scale {scale}"
+        );
+    }
+    let mut lattice: Vec<Point3> = (0..64 * 64)
+        .map(|i| [(i % 64) as f32, (i / 64) as f32, 0.0])
+        .collect();
+    lattice.extend_from_within(..700);
+    lattice.shuffle(&mut rand::rngs::StdRng::seed_from_u64(12));
+    let query: Vec<Point3> = (0..400)
+        .map(|i| {
+            [
+                (i % 20) as f32 * 3.5,
+                (i / 20) as f32 * 3.5,
+                40.0 + (i % 7) as f32,
+            ]
+        })
+        .collect();
+    assert_eq!(
+        nearest(&query, &lattice).unwrap(),
+        brute::nearest(&query, &lattice)
+    );
 }

@@ -258,8 +258,8 @@ pub(crate) fn self_knn(points: &[Point3], k: usize, include_self: bool) -> Neigh
 /// `target`, queries grouped by super-cell. A query the block does not decide (a prediction
 /// off the target surface) is retried in its group's block widened by rings of cells; those
 /// still undecided after [`MAX_RING`] rings, and those far outside the target's grid (an
-/// untrained prediction, outliers), are answered by the tile search ([`Tiles`]). Inputs are
-/// validated.
+/// untrained prediction, outliers), are answered by scanning every target point when few, else
+/// by the tile search ([`Tiles`]). Inputs are validated.
 pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     let grid = match choose_grid(target, OCCUPANCY_NEAREST) {
         Some(g) if target.len() > 1 => g,
@@ -358,7 +358,21 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     run_chunks(&cells, n, 512, work);
     let mut left = undecided.into_inner().expect("no task panicked");
     left.sort_unstable(); // deterministic order (the answers do not depend on it)
-    if !left.is_empty() {
+    if !left.is_empty() && left.len() <= FEW_UNDECIDED {
+        // A few: scanning every target point costs less than building the tiles.
+        let mut all = Candidates::default();
+        all.gather(&grid, &Block::whole(&grid));
+        left.retain(|&i| {
+            let q = &query[i as usize];
+            // None only when every squared distance overflows f32: the kd-tree decides those.
+            let Some((_, j)) = all.nearest_within(q, f32::INFINITY) else {
+                return true;
+            };
+            // SAFETY: `left` holds each undecided query once, and no task runs any more.
+            unsafe { slots.set(i as usize, j, dist_f64(q, &target[j as usize])) };
+            false
+        });
+    } else if !left.is_empty() {
         let tiles = Tiles::build(&grid);
         let overflowed: Mutex<Vec<u32>> = Mutex::new(Vec::new());
         let far = |chunk: &[u32]| {
@@ -403,6 +417,11 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
     out
 }
 
+/// At most this many undecided queries are answered by scanning every target point, one SIMD
+/// pass each, instead of by the tiles: on 16,384 target points the scan costs ~6 µs a query
+/// after a ~40 µs gather, building the tiles ~280 µs and then ~1 µs a query (measured once on
+/// the development machine), so they break even near 40.
+const FEW_UNDECIDED: usize = 48;
 /// A query farther than this many cells outside the target's grid goes straight to the tile
 /// search: a block of [`MAX_RING`] rings around its clamped cell cannot contain a ball of its
 /// nearest distance, so widening would only cost gathers.
@@ -667,6 +686,14 @@ struct Block {
 }
 
 impl Block {
+    /// Every cell of the grid.
+    fn whole(g: &Grid) -> Block {
+        Block {
+            lo: [0; 3],
+            hi: g.dims.map(|d| d - 1),
+        }
+    }
+
     /// The cells within `ring` cells of `cc` (Chebyshev distance), clipped to the grid.
     fn ring(g: &Grid, cc: [usize; 3], ring: usize) -> Block {
         Block {

@@ -319,7 +319,8 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
                 let margin = face_distance(&grid, q, &block);
                 let mut hit = cand.nearest_within(q, margin * margin);
                 if hit.is_none() && grid.outside(q) > FAR_CELLS * grid.h {
-                    // Far outside the target: wider blocks would not decide it either.
+                    // Far outside the target: wider blocks would rarely decide it (routing
+                    // only; every path is exact).
                     left.push(i);
                     continue;
                 }
@@ -423,8 +424,9 @@ pub(crate) fn nearest(query: &[Point3], target: &[Point3]) -> Nearest {
 /// the development machine), so they break even near 40.
 const FEW_UNDECIDED: usize = 48;
 /// A query farther than this many cells outside the target's grid goes straight to the tile
-/// search: a block of [`MAX_RING`] rings around its clamped cell cannot contain a ball of its
-/// nearest distance, so widening would only cost gathers.
+/// search: its nearest distance is at least that far, more than the few cells a block of
+/// [`MAX_RING`] rings around its clamped cell usually reaches inward, so widening would mostly
+/// cost gathers. A choice of route only: every route gives the same, exact answer.
 const FAR_CELLS: f32 = MAX_RING as f32;
 /// Far queries per rayon task, and below how many they run on the calling thread.
 const FAR_PER_TASK: usize = 256;

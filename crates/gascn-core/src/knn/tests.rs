@@ -302,6 +302,18 @@ fn nearest_through_cells_equals_brute_force_near_and_far() {
     );
 }
 
+/// `n` points on a sphere of `radius` about the origin (a cube's random points projected).
+fn sphere_cloud(n: usize, seed: u64, radius: f32) -> Vec<Point3> {
+    random_cloud(n, seed, 2.0)
+        .iter()
+        .map(|p| {
+            let c = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
+            let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
+            c.map(|v| radius * v / l)
+        })
+        .collect()
+}
+
 #[test]
 fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
     // A prediction-like cloud: the target a sampled unit sphere (grid cells ~0.08), the
@@ -309,14 +321,7 @@ fn nearest_off_the_target_surface_equals_brute_force_on_every_path() {
     // one ring and by two, or left undecided), plus far outliers, few (answered by scanning
     // every point) or many (the tile search, before it the kd-tree). Instrumented once, every
     // path ran.
-    let sphere: Vec<Point3> = random_cloud(4000, 70, 2.0)
-        .iter()
-        .map(|p| {
-            let c = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
-            let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
-            c.map(|v| v / l)
-        })
-        .collect();
+    let sphere = sphere_cloud(4000, 70, 1.0);
     let near: Vec<Point3> = sphere
         .iter()
         .enumerate()
@@ -457,14 +462,7 @@ fn far_and_enclosed_queries_equal_brute_force_through_the_tiles() {
     // many tiles; and exact ties across tile borders: a lattice with duplicates, queried far
     // above half-integer positions, so several lattice points in different tiles tie and the
     // smallest index must win, as in brute force.
-    let sphere: Vec<Point3> = random_cloud(6000, 80, 2.0)
-        .iter()
-        .map(|p| {
-            let c = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
-            let l = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-3);
-            c.map(|v| 0.7 * v / l)
-        })
-        .collect();
+    let sphere = sphere_cloud(6000, 80, 0.7);
     for scale in [0.8f32, 6.0] {
         let query: Vec<Point3> = random_cloud(3000, 81, 1.0)
             .iter()

@@ -615,8 +615,10 @@ impl Tiles {
     }
 }
 
-/// Target points per tile: the bounds pass over all tiles and the scan of the tiles a far
-/// query needs cost about the same there.
+/// Target points per tile on a surface (tiles of 11³ cells at [`OCCUPANCY_NEAREST`]). Fewer,
+/// larger tiles make the bounds pass cheaper but scan more points. Measured on 16,384 queries
+/// up to a few diagonals around a sampled sphere of 16,384 points (2 threads, three spreads):
+/// 48 points per tile 13–15 ms, 128 9–13 ms, 256 8–13 ms, the kd-tree 22–60 ms.
 const TILE_POINTS: f64 = 256.0;
 
 /// Eight consecutive values as one vector.

@@ -455,7 +455,6 @@ struct Tiles {
     /// the last tile are boxes at +∞, whose bound is +∞.
     lo: [Vec<f32x8>; 3],
     hi: [Vec<f32x8>; 3],
-    count: usize,
 }
 
 /// Per-task buffer of [`Tiles::nearest`].
@@ -508,7 +507,6 @@ impl Tiles {
             ids: Vec::new(),
             lo: Default::default(),
             hi: Default::default(),
-            count: 0,
         };
         let mut boxes: [[Vec<f32>; 3]; 2] = Default::default();
         let mut buf: [Vec<f32>; 3] = Default::default();
@@ -546,8 +544,7 @@ impl Tiles {
             }
             tiles.start.push(tiles.x8.len() as u32);
         }
-        tiles.count = tiles.start.len() - 1;
-        let count = tiles.count;
+        let count = tiles.len();
         let to_lanes = |mut v: Vec<f32>| {
             v.resize(count.div_ceil(8) * 8, f32::INFINITY);
             v.chunks_exact(8).map(lanes8).collect::<Vec<_>>()
@@ -575,14 +572,14 @@ impl Tiles {
             s.bounds
                 .extend_from_slice((gx * gx + gy * gy + gz * gz).as_array());
         }
-        s.bounds.truncate(self.count);
-        let first = (0..self.count).min_by(|&a, &b| s.bounds[a].total_cmp(&s.bounds[b]))?;
+        s.bounds.truncate(self.len());
+        let first = (0..self.len()).min_by(|&a, &b| s.bounds[a].total_cmp(&s.bounds[b]))?;
         let mut best = self.scan(first, q, f32::MAX)?;
         // The other tiles that may hold a nearer or tying point, nearest bound first, so the
         // best distance shrinks early and the later ones are skipped.
         s.picked.clear();
         s.picked.extend(
-            (0..self.count)
+            (0..self.len())
                 .filter(|&t| t != first && s.bounds[t] <= best.0)
                 .map(|t| (s.bounds[t], t as u32)),
         );
@@ -599,6 +596,11 @@ impl Tiles {
             }
         }
         Some(best)
+    }
+
+    /// Number of tiles (the non-empty ones).
+    fn len(&self) -> usize {
+        self.start.len() - 1
     }
 
     /// The nearest point of tile `t` to `q`, `(d², index)`, if its d² is at most `upto`.
@@ -690,19 +692,19 @@ struct Block {
 }
 
 impl Block {
-    /// Every cell of the grid.
-    fn whole(g: &Grid) -> Block {
-        Block {
-            lo: [0; 3],
-            hi: g.dims.map(|d| d - 1),
-        }
-    }
-
     /// The cells within `ring` cells of `cc` (Chebyshev distance), clipped to the grid.
     fn ring(g: &Grid, cc: [usize; 3], ring: usize) -> Block {
         Block {
             lo: cc.map(|c| c.saturating_sub(ring)),
             hi: [0, 1, 2].map(|d| (cc[d] + ring).min(g.dims[d] - 1)),
+        }
+    }
+
+    /// Every cell of the grid.
+    fn whole(g: &Grid) -> Block {
+        Block {
+            lo: [0; 3],
+            hi: g.dims.map(|d| d - 1),
         }
     }
 
@@ -733,37 +735,22 @@ struct Candidates {
 
 impl Candidates {
     fn gather(&mut self, g: &Grid, b: &Block) {
-        self.begin();
+        self.xs.clear();
+        self.ys.clear();
+        self.zs.clear();
+        self.ids.clear();
         let (x0, x1) = (b.lo[0], b.hi[0]);
         for z in b.lo[2]..=b.hi[2] {
             for y in b.lo[1]..=b.hi[1] {
                 // Cells x0..=x1 of one (y, z) row are contiguous in the sorted order.
                 let a = g.start[g.linear([x0, y, z])] as usize;
                 let b = g.start[g.linear([x1, y, z]) + 1] as usize;
-                self.extend(&g.xs[a..b], &g.ys[a..b], &g.zs[a..b], &g.ids[a..b]);
+                self.xs.extend_from_slice(&g.xs[a..b]);
+                self.ys.extend_from_slice(&g.ys[a..b]);
+                self.zs.extend_from_slice(&g.zs[a..b]);
+                self.ids.extend_from_slice(&g.ids[a..b]);
             }
         }
-        self.finish();
-    }
-
-    /// Empties the candidate set (keeping its allocations) for [`Self::extend`].
-    fn begin(&mut self) {
-        self.xs.clear();
-        self.ys.clear();
-        self.zs.clear();
-        self.ids.clear();
-    }
-
-    /// Appends points given as coordinate slices and their indices.
-    fn extend(&mut self, xs: &[f32], ys: &[f32], zs: &[f32], ids: &[u32]) {
-        self.xs.extend_from_slice(xs);
-        self.ys.extend_from_slice(ys);
-        self.zs.extend_from_slice(zs);
-        self.ids.extend_from_slice(ids);
-    }
-
-    /// Pads to whole lanes and builds the 8-lane vectors the scoring loops read.
-    fn finish(&mut self) {
         self.len = self.xs.len();
         let padded = self.len.div_ceil(8) * 8;
         for v in [&mut self.xs, &mut self.ys, &mut self.zs] {
@@ -773,10 +760,7 @@ impl Candidates {
         self.ids.resize(padded, u32::MAX);
         let lanes = |v: &[f32], out: &mut Vec<f32x8>| {
             out.clear();
-            out.extend(
-                v.chunks_exact(8)
-                    .map(|c| f32x8::from(<[f32; 8]>::try_from(c).expect("chunk of 8"))),
-            );
+            out.extend(v.chunks_exact(8).map(lanes8));
         };
         lanes(&self.xs, &mut self.x8);
         lanes(&self.ys, &mut self.y8);
@@ -786,8 +770,8 @@ impl Candidates {
     /// The nearest candidate `(d², index)` if it is closer than `sqrt(limit)`; among equally
     /// near candidates the smallest index (the canonical answer). d² as in [`Self::score_within`].
     fn nearest_within(&self, q: &Point3, limit: f32) -> Option<(f32, u32)> {
-        let (d, id) = nearest_in_lanes(&self.x8, &self.y8, &self.z8, &self.ids, q);
-        (d < limit).then_some((d, id))
+        nearest_in_lanes_upto(&self.x8, &self.y8, &self.z8, &self.ids, q, limit)
+            .filter(|&(d, _)| d < limit)
     }
 
     /// `(d², index)` packed into one `u64` per candidate with d² < `limit`, where d² is
@@ -815,20 +799,9 @@ impl Candidates {
 }
 
 /// The nearest of the points held in 8-lane vectors (`ids` one per lane) to `q`: `(d², index)`,
-/// the smallest index among exactly equal d² (+∞ and `u32::MAX` when there are none). d² as in
-/// [`Candidates::score_within`].
-fn nearest_in_lanes(
-    x8: &[f32x8],
-    y8: &[f32x8],
-    z8: &[f32x8],
-    ids: &[u32],
-    q: &Point3,
-) -> (f32, u32) {
-    nearest_in_lanes_upto(x8, y8, z8, ids, q, f32::INFINITY).unwrap_or((f32::INFINITY, u32::MAX))
-}
-
-/// [`nearest_in_lanes`], or None as soon as the first pass shows every point farther than
-/// `upto` (d² > `upto`; at exactly `upto` the smallest index is still found, for ties).
+/// the smallest index among exactly equal d² (d² as in [`Candidates::score_within`]); None as
+/// soon as the first pass shows every point farther than `upto` (d² > `upto`; at exactly
+/// `upto` the smallest index is still found, for ties).
 fn nearest_in_lanes_upto(
     x8: &[f32x8],
     y8: &[f32x8],

@@ -637,7 +637,8 @@ struct MakeDatasetArgs {
     /// Focal length in pixels (default: 100 scaled with the width, PCN's).
     #[arg(long)]
     focal: Option<f64>,
-    /// Train,val,test fractions of each category's objects.
+    /// Train,val,test fractions of each category's objects (`0,1,0`: every object to
+    /// validation, for a folder of objects chosen for it).
     #[arg(long, default_value = "0.8,0.1,0.1")]
     split: String,
     /// Redraw views with fewer points than this.

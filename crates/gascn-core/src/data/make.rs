@@ -50,11 +50,13 @@ pub enum Source {
 }
 
 /// Fractions of each category's objects that go to validation and test (the rest train).
+/// `val + test` may reach 1: a folder made into a validation or test set alone
+/// (`val: 1.0`), as a recipe does for objects it assigns to a split by name.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SplitFractions {
-    /// Validation fraction in `[0, 1)`.
+    /// Validation fraction in `[0, 1]`.
     pub val: f64,
-    /// Test fraction in `[0, 1)`.
+    /// Test fraction in `[0, 1]`; `val + test ≤ 1`.
     pub test: f64,
 }
 
@@ -261,11 +263,11 @@ fn assign_splits(
 /// is nothing to make or the fractions are out of range.
 pub fn plan(config: &MakeConfig) -> Result<Vec<Job>> {
     let f = config.fractions;
-    if !(0.0..1.0).contains(&f.val) || !(0.0..1.0).contains(&f.test) || f.val + f.test >= 1.0 {
+    if !(0.0..=1.0).contains(&f.val) || !(0.0..=1.0).contains(&f.test) || f.val + f.test > 1.0 {
         return Err(Error::invalid(
             "fractions",
             format!(
-                "val {} + test {} must be in [0, 1) with room for train",
+                "val {} and test {} must each be in [0, 1], their sum at most 1",
                 f.val, f.test
             ),
         ));

@@ -497,15 +497,50 @@ mod make_plan {
     }
 
     #[test]
-    fn rejects_bad_fractions_and_empty_sources() {
-        let bad = MakeConfig {
+    fn a_whole_source_can_be_one_split() {
+        // A recipe that assigns objects to splits by name makes each group its own run.
+        for (val, test, want) in [(1.0, 0.0, Split::Val), (0.0, 1.0, Split::Test)] {
+            let jobs = plan(&MakeConfig {
+                fractions: SplitFractions { val, test },
+                ..procedural(5)
+            })
+            .unwrap();
+            assert!(!jobs.is_empty());
+            assert!(
+                jobs.iter().all(|j| j.split == want),
+                "val {val}, test {test}"
+            );
+        }
+        let halves = plan(&MakeConfig {
             fractions: SplitFractions {
                 val: 0.5,
                 test: 0.5,
             },
             ..procedural(10)
+        })
+        .unwrap();
+        assert!(halves.iter().all(|j| j.split != Split::Train));
+        assert!(halves.iter().any(|j| j.split == Split::Val));
+    }
+
+    #[test]
+    fn rejects_bad_fractions_and_empty_sources() {
+        let bad = MakeConfig {
+            fractions: SplitFractions {
+                val: 0.6,
+                test: 0.5,
+            },
+            ..procedural(10)
         };
         assert!(plan(&bad).is_err());
+        let negative = MakeConfig {
+            fractions: SplitFractions {
+                val: -0.1,
+                test: 0.1,
+            },
+            ..procedural(10)
+        };
+        assert!(plan(&negative).is_err());
         assert!(plan(&procedural(0)).is_err());
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("notes.txt"), b"not a mesh").unwrap();

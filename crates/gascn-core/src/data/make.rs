@@ -651,8 +651,22 @@ pub fn make_dataset(
     let outcomes: Vec<std::result::Result<Option<Vec<usize>>, String>> = jobs
         .par_iter()
         .map(|job| {
+            // An object already written under another split (a recipe that moved it, a rerun
+            // with other fractions) would sit in two splits at once: a leak from training into
+            // validation or test, refused for that object.
+            let elsewhere = Split::ALL
+                .into_iter()
+                .find(|&s| s != job.split && writer.has_object(s, &job.category, &job.model));
             let result = if writer.has_object(job.split, &job.category, &job.model) {
                 Ok(None)
+            } else if let Some(other) = elsewhere {
+                Err(format!(
+                    "already in the {} split of {}; a dataset's splits share no objects \
+                     (remove it there, or make the {} split into a new folder)",
+                    other.name(),
+                    out.display(),
+                    job.split.name()
+                ))
             } else {
                 make_object(&writer, job, config, &redrawn)
                     .map(Some)

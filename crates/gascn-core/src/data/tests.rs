@@ -600,6 +600,30 @@ mod mixed_protocol {
     }
 
     #[test]
+    fn an_object_never_lands_in_two_splits() {
+        let dir = tempfile::tempdir().unwrap();
+        let one = |val: f64| MakeConfig {
+            source: Source::Procedural {
+                categories: vec![Category::Mug],
+                per_category: 1,
+            },
+            fractions: super::super::make::SplitFractions { val, test: 0.0 },
+            ..config()
+        };
+        let first = make_dataset(&one(0.0), dir.path(), &|_, _| {}).unwrap();
+        assert_eq!(first.written, [1, 0, 0]);
+        // The same object asked for in validation: refused, the training copy kept.
+        let second = make_dataset(&one(1.0), dir.path(), &|_, _| {}).unwrap();
+        assert_eq!(second.written, [0, 0, 0]);
+        assert_eq!(second.failed.len(), 1, "{:?}", second.failed);
+        let (name, why) = &second.failed[0];
+        assert_eq!(name, "mug/mug-00000");
+        assert!(why.contains("already in the train split"), "{why}");
+        let index = std::fs::read_to_string(dir.path().join("val.list")).unwrap();
+        assert!(index.trim().is_empty(), "{index:?}");
+    }
+
+    #[test]
     fn every_view_draws_and_records_its_own_camera_deterministically() {
         let a = tempfile::tempdir().unwrap();
         let b = tempfile::tempdir().unwrap();

@@ -558,7 +558,9 @@ mod make_plan {
 mod mixed_protocol {
     #![allow(clippy::unwrap_used)]
     use super::super::layout::{ViewsFile, VIEWS_FILE};
-    use super::super::make::{make_dataset, MakeConfig, Protocol, Source, ViewProtocol};
+    use super::super::make::{
+        make_dataset, MakeConfig, Protocol, Source, SplitFractions, ViewProtocol,
+    };
     use crate::shapes::Category;
 
     fn config() -> MakeConfig {
@@ -607,7 +609,7 @@ mod mixed_protocol {
                 categories: vec![Category::Mug],
                 per_category: 1,
             },
-            fractions: super::super::make::SplitFractions { val, test: 0.0 },
+            fractions: SplitFractions { val, test: 0.0 },
             ..config()
         };
         let first = make_dataset(&one(0.0), dir.path(), &|_, _| {}).unwrap();

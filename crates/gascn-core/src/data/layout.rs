@@ -263,7 +263,8 @@ impl DatasetWriter {
     /// separators.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for bad names, no views, or a poses list of the wrong
+    /// [`Error::InvalidArgument`] for bad names, an object already written under another
+    /// split, no views, or a poses list of the wrong
     /// length; [`Error::Io`] when a file cannot be written.
     pub fn write_object(
         &mut self,
@@ -295,6 +296,24 @@ impl DatasetWriter {
     ) -> Result<()> {
         check_name("category", category)?;
         check_name("model", model)?;
+        // Already written under another split (a recipe that moved it, a rerun with other
+        // fractions): a second copy would put one object in two splits, a leak from training
+        // into validation or test.
+        if let Some(other) = Split::ALL
+            .into_iter()
+            .find(|&s| s != split && self.has_object(s, category, model))
+        {
+            return Err(Error::invalid(
+                "model",
+                format!(
+                    "{category}/{model} is already in the {} split of {}; a dataset's splits \
+                     share no objects (remove it there, or write the {} split into a new folder)",
+                    other.name(),
+                    self.root.display(),
+                    split.name()
+                ),
+            ));
+        }
         if partials.is_empty() {
             return Err(Error::invalid(
                 "partials",

@@ -651,24 +651,8 @@ pub fn make_dataset(
     let outcomes: Vec<std::result::Result<Option<Vec<usize>>, String>> = jobs
         .par_iter()
         .map(|job| {
-            let elsewhere = || {
-                Split::ALL
-                    .into_iter()
-                    .find(|&s| s != job.split && writer.has_object(s, &job.category, &job.model))
-            };
             let result = if writer.has_object(job.split, &job.category, &job.model) {
                 Ok(None)
-            } else if let Some(other) = elsewhere() {
-                // Already written under another split (a recipe that moved it, a rerun with
-                // other fractions): a second copy would put one object in two splits, a leak
-                // from training into validation or test.
-                Err(format!(
-                    "already in the {} split of {}; a dataset's splits share no objects \
-                     (remove it there, or make the {} split into a new folder)",
-                    other.name(),
-                    out.display(),
-                    job.split.name()
-                ))
             } else {
                 make_object(&writer, job, config, &redrawn)
                     .map(Some)
